@@ -1,0 +1,27 @@
+//! The whole-body model layer: the project's own model description, the OpenSim importer, the URDF writer,
+//! subjects and scaling, the world frame and OpenSim-to-configuration conversions, and motion/marker readers.
+//!
+//! Pipeline: `.osim` → [`osim::import_osim_file`] → [`ModelDescription`] (`models/wholebody.toml`) →
+//! [`scaling::scale`] for a [`subject::Subject`] → [`urdf_writer::write_urdf`] → URDF read by the multibody layer
+//! with a free-flyer root (Pinocchio's `buildModelFromUrdf(path, JointModelFreeFlyer())` convention).
+//!
+//! World frame: X forward, Y left, Z up, gravity −9.81 m/s² along Z. See [`pose`] for the OpenSim (Y-up) mapping.
+
+pub mod contact;
+pub mod description;
+pub mod kinematics;
+pub mod motion;
+pub mod osim;
+pub mod pose;
+pub mod rotation;
+pub mod scaling;
+pub mod subject;
+pub mod urdf_writer;
+
+pub use description::{
+    Body, ContactFrame, Coordinate, DescriptionError, Joint, Marker, ModelDescription, MotionType,
+    RootCoordinate, RootJoint, Segment,
+};
+pub use kinematics::Composition;
+pub use subject::{Sex, Subject, SubjectError};
+pub use urdf_writer::{UrdfOptions, write_urdf};
