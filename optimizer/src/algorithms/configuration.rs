@@ -1,0 +1,119 @@
+//! The configuration space: integrate, difference, neutral, random and normalize, with SE(3) for the free-flyer.
+
+use crate::multibody::{JointKind, Model};
+use crate::spatial::{Motion, SE3, exp6, log6, matrix_to_quat, quat_to_matrix, random_unit_quaternion};
+use nalgebra::{DVector, Vector3};
+use rand::Rng;
+
+/// The neutral configuration: identity base, all joints at zero.
+pub fn neutral(model: &Model) -> DVector<f64> {
+    let mut q = DVector::zeros(model.nq);
+    for j in 1..model.njoints {
+        if let JointKind::FreeFlyer = model.kinds[j] {
+            q[model.idx_q[j] + 6] = 1.0;
+        }
+    }
+    q
+}
+
+fn ff_placement(q: &[f64]) -> SE3 {
+    SE3::new(quat_to_matrix(q[3], q[4], q[5], q[6]), Vector3::new(q[0], q[1], q[2]))
+}
+
+fn write_ff(m: &SE3, out: &mut [f64]) {
+    out[0] = m.translation.x;
+    out[1] = m.translation.y;
+    out[2] = m.translation.z;
+    let quat = matrix_to_quat(&m.rotation);
+    out[3..7].copy_from_slice(&quat);
+}
+
+/// `q ⊕ v`: the configuration reached from `q` moving with velocity `v` for unit time, into `out`.
+pub fn integrate_into(model: &Model, q: &DVector<f64>, v: &DVector<f64>, out: &mut DVector<f64>) {
+    for j in 1..model.njoints {
+        let iq = model.idx_q[j];
+        let iv = model.idx_v[j];
+        match model.kinds[j] {
+            JointKind::FreeFlyer => {
+                let m0 = ff_placement(&q.as_slice()[iq..iq + 7]);
+                let dv = Motion::new(Vector3::new(v[iv], v[iv + 1], v[iv + 2]), Vector3::new(v[iv + 3], v[iv + 4], v[iv + 5]));
+                let m1 = m0.compose(&exp6(&dv));
+                write_ff(&m1, &mut out.as_mut_slice()[iq..iq + 7]);
+            }
+            JointKind::Revolute { .. } => out[iq] = q[iq] + v[iv],
+        }
+    }
+}
+
+/// `q ⊕ v`.
+pub fn integrate(model: &Model, q: &DVector<f64>, v: &DVector<f64>) -> DVector<f64> {
+    let mut out = DVector::zeros(model.nq);
+    integrate_into(model, q, v, &mut out);
+    out
+}
+
+/// `q1 ⊖ q0`: the velocity that takes `q0` to `q1` in unit time, into `out`.
+pub fn difference_into(model: &Model, q0: &DVector<f64>, q1: &DVector<f64>, out: &mut DVector<f64>) {
+    for j in 1..model.njoints {
+        let iq = model.idx_q[j];
+        let iv = model.idx_v[j];
+        match model.kinds[j] {
+            JointKind::FreeFlyer => {
+                let m0 = ff_placement(&q0.as_slice()[iq..iq + 7]);
+                let m1 = ff_placement(&q1.as_slice()[iq..iq + 7]);
+                let d = log6(&m0.inv_compose(&m1)).to_vector();
+                for k in 0..6 {
+                    out[iv + k] = d[k];
+                }
+            }
+            JointKind::Revolute { .. } => out[iv] = q1[iq] - q0[iq],
+        }
+    }
+}
+
+/// `q1 ⊖ q0`.
+pub fn difference(model: &Model, q0: &DVector<f64>, q1: &DVector<f64>) -> DVector<f64> {
+    let mut out = DVector::zeros(model.nv);
+    difference_into(model, q0, q1, &mut out);
+    out
+}
+
+/// A random configuration: joints uniform within their limits (within ±π where unbounded), a uniform base
+/// orientation and a base position uniform in [−1, 1]³.
+pub fn random<R: Rng>(model: &Model, rng: &mut R) -> DVector<f64> {
+    let mut q = DVector::zeros(model.nq);
+    for j in 1..model.njoints {
+        let iq = model.idx_q[j];
+        match model.kinds[j] {
+            JointKind::FreeFlyer => {
+                for k in 0..3 {
+                    q[iq + k] = rng.gen_range(-1.0..1.0);
+                }
+                let u = random_unit_quaternion(rng);
+                let c = u.coords;
+                q.as_mut_slice()[iq + 3..iq + 7].copy_from_slice(&[c[0], c[1], c[2], c[3]]);
+            }
+            JointKind::Revolute { .. } => {
+                let lo = model.lower_position_limit[iq].max(-std::f64::consts::PI);
+                let hi = model.upper_position_limit[iq].min(std::f64::consts::PI);
+                q[iq] = if hi > lo { rng.gen_range(lo..hi) } else { lo };
+            }
+        }
+    }
+    q
+}
+
+/// Normalizes the free-flyer quaternion in place.
+pub fn normalize(model: &Model, q: &mut DVector<f64>) {
+    for j in 1..model.njoints {
+        if let JointKind::FreeFlyer = model.kinds[j] {
+            let iq = model.idx_q[j] + 3;
+            let n = q.rows(iq, 4).norm();
+            if n > 0.0 {
+                for k in 0..4 {
+                    q[iq + k] /= n;
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,113 @@
+//! Sparse `M = Lᵀ·D·L` factorization of the joint-space inertia matrix along the kinematic tree (Featherstone's
+//! LTDL): the fill-in of a tree's mass matrix stays on each dof's ancestor chain, so factorization and solves cost
+//! O(nv·depth) instead of O(nv³).
+
+use crate::multibody::{Data, Model};
+use nalgebra::{DMatrix, DVectorViewMut};
+
+const ROOT: usize = usize::MAX;
+
+/// Factorizes `data.m` (from [`crba`](super::crba)) into `data.ltdl`. Returns false if M is not positive definite.
+pub fn factorize(model: &Model, data: &mut Data) -> bool {
+    let h = &mut data.ltdl;
+    h.copy_from(&data.m);
+    ltdl_in_place(&model.parents_v, h)
+}
+
+/// In-place tree LTDL of a symmetric matrix with the sparsity of `parents`.
+pub fn ltdl_in_place(parents: &[usize], h: &mut DMatrix<f64>) -> bool {
+    let n = parents.len();
+    for k in (0..n).rev() {
+        let hkk = h[(k, k)];
+        if !(hkk > 0.0) {
+            return false;
+        }
+        let mut i = parents[k];
+        while i != ROOT {
+            let a = h[(k, i)] / hkk;
+            let mut j = i;
+            while j != ROOT {
+                let v = h[(i, j)] - h[(k, j)] * a;
+                h[(i, j)] = v;
+                j = parents[j];
+            }
+            h[(k, i)] = a;
+            i = parents[i];
+        }
+    }
+    true
+}
+
+/// Solves `M x = b` in place with the factorization in `data.ltdl`.
+pub fn solve_in_place(model: &Model, ltdl: &DMatrix<f64>, mut x: DVectorViewMut<f64>) {
+    let parents = &model.parents_v;
+    let n = parents.len();
+    // Lᵀ y = b
+    for i in (0..n).rev() {
+        let yi = x[i];
+        let mut j = parents[i];
+        while j != ROOT {
+            x[j] -= ltdl[(i, j)] * yi;
+            j = parents[j];
+        }
+    }
+    // D z = y
+    for i in 0..n {
+        x[i] /= ltdl[(i, i)];
+    }
+    // L x = z
+    for i in 0..n {
+        let mut j = parents[i];
+        let mut s = x[i];
+        while j != ROOT {
+            s -= ltdl[(i, j)] * x[j];
+            j = parents[j];
+        }
+        x[i] = s;
+    }
+}
+
+/// Dense in-place Cholesky `A = L Lᵀ` of the leading `n × n` block (lower triangle); false if not positive
+/// definite. Used for the small contact-space (Delassus) matrices.
+pub fn cholesky_in_place(a: &mut DMatrix<f64>, n: usize) -> bool {
+    // A pivot this small relative to the largest diagonal entry means rank deficiency, whatever its rounding sign.
+    let scale = (0..n).fold(0.0f64, |m, i| m.max(a[(i, i)].abs()));
+    let tiny = 1e-13 * scale;
+    for j in 0..n {
+        let mut d = a[(j, j)];
+        for k in 0..j {
+            d -= a[(j, k)] * a[(j, k)];
+        }
+        if !(d > tiny) {
+            return false;
+        }
+        let d = d.sqrt();
+        a[(j, j)] = d;
+        for i in j + 1..n {
+            let mut s = a[(i, j)];
+            for k in 0..j {
+                s -= a[(i, k)] * a[(j, k)];
+            }
+            a[(i, j)] = s / d;
+        }
+    }
+    true
+}
+
+/// Solves `L Lᵀ x = b` in place for the leading block factorized by [`cholesky_in_place`].
+pub fn cholesky_solve_in_place(l: &DMatrix<f64>, n: usize, x: &mut [f64]) {
+    for i in 0..n {
+        let mut s = x[i];
+        for k in 0..i {
+            s -= l[(i, k)] * x[k];
+        }
+        x[i] = s / l[(i, i)];
+    }
+    for i in (0..n).rev() {
+        let mut s = x[i];
+        for k in i + 1..n {
+            s -= l[(k, i)] * x[k];
+        }
+        x[i] = s / l[(i, i)];
+    }
+}

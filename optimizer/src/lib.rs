@@ -1,0 +1,11 @@
+//! gaitopt's numerical core, in layers: spatial algebra → model (OpenSim import, scaling, URDF) → rigid-body
+//! dynamics. Later layers (optimal control, solvers, the gait problem, analysis) build on these.
+//!
+//! Conventions follow Pinocchio: a free-flyer root with `q = [x y z qx qy qz qw]` and `v = [v ω]` in the local
+//! frame, joints in depth-first order, a Model/Data split where `Data` is preallocated and the algorithms do not
+//! allocate.
+
+pub mod spatial;
+pub mod model;
+pub mod multibody;
+pub mod algorithms;

@@ -1,0 +1,101 @@
+//! Preallocated workspace of the dynamics algorithms (Pinocchio's `Data`).
+
+use super::Model;
+use crate::spatial::{Force, Motion, SE3};
+use nalgebra::{DMatrix, DVector, Matrix6, Matrix6xX, Vector3, Vector6};
+
+/// Everything the algorithms compute, sized once for a model. Field names follow Pinocchio (`o_mi` = oMi, ...).
+#[derive(Clone, Debug)]
+pub struct Data {
+    /// Placement of each joint in its parent at the current configuration (`liMi`).
+    pub li_mi: Vec<SE3>,
+    /// Placement of each joint in the world (`oMi`).
+    pub o_mi: Vec<SE3>,
+    /// Placement of each frame in the world (`oMf`).
+    pub o_mf: Vec<SE3>,
+    /// Spatial velocity of each joint, in its own frame.
+    pub v: Vec<Motion>,
+    /// Spatial acceleration of each joint, in its own frame (gravity not included).
+    pub a: Vec<Motion>,
+    /// Spatial acceleration including the fictitious gravity acceleration (RNEA, ABA).
+    pub a_gf: Vec<Motion>,
+    /// Spatial force transmitted by each joint, in its frame.
+    pub f: Vec<Force>,
+    /// Joint torques (RNEA output).
+    pub tau: DVector<f64>,
+    /// Joint-space inertia matrix (CRBA output; both triangles filled).
+    pub m: DMatrix<f64>,
+    /// Non-linear effects `b(q, v)`.
+    pub nle: DVector<f64>,
+    /// Generalized gravity `g(q)`.
+    pub g: DVector<f64>,
+    /// Joint accelerations (ABA and contact dynamics output).
+    pub ddq: DVector<f64>,
+    /// Joint Jacobian columns in the world frame (`J`, 6 × nv).
+    pub j: Matrix6xX<f64>,
+    /// Composite rigid-body inertias in the world frame (CRBA).
+    pub ycrb: Vec<Matrix6<f64>>,
+    /// Articulated-body inertias (ABA), joint frames.
+    pub ia: Vec<Matrix6<f64>>,
+    /// Articulated bias forces (ABA), joint frames.
+    pub pa: Vec<Vector6<f64>>,
+    /// Velocity-product accelerations (ABA).
+    pub c: Vec<Motion>,
+    /// ABA's `U = IA·S` of each one-dof joint.
+    pub aba_u: Vec<Vector6<f64>>,
+    /// ABA's `D⁻¹ = (Sᵀ IA S)⁻¹` of each one-dof joint.
+    pub aba_dinv: Vec<f64>,
+    /// ABA's `u = τ − Sᵀ pA` of each one-dof joint.
+    pub aba_uval: Vec<f64>,
+    /// Subtree masses.
+    pub mass: Vec<f64>,
+    /// Subtree centres of mass (world); `com[0]` is the whole body's.
+    pub com: Vec<Vector3<f64>>,
+    /// Velocity of the whole-body centre of mass (world).
+    pub vcom: Vector3<f64>,
+    /// Jacobian of the whole-body centre of mass (3 × nv).
+    pub jcom: nalgebra::Matrix3xX<f64>,
+    /// Tree factorization of M: unit lower part and diagonal stored in one matrix (`M = Lᵀ D L`).
+    pub ltdl: DMatrix<f64>,
+    /// Scratch vector of size nv.
+    pub tmp_nv: DVector<f64>,
+    /// Frame Jacobian scratch (6 × nv).
+    pub jframe: Matrix6xX<f64>,
+}
+
+impl Data {
+    /// Allocates the data of a model.
+    pub fn new(model: &Model) -> Data {
+        let nj = model.njoints;
+        let nv = model.nv;
+        Data {
+            li_mi: vec![SE3::identity(); nj],
+            o_mi: vec![SE3::identity(); nj],
+            o_mf: vec![SE3::identity(); model.frames.len()],
+            v: vec![Motion::zero(); nj],
+            a: vec![Motion::zero(); nj],
+            a_gf: vec![Motion::zero(); nj],
+            f: vec![Force::zero(); nj],
+            tau: DVector::zeros(nv),
+            m: DMatrix::zeros(nv, nv),
+            nle: DVector::zeros(nv),
+            g: DVector::zeros(nv),
+            ddq: DVector::zeros(nv),
+            j: Matrix6xX::zeros(nv),
+            ycrb: vec![Matrix6::zeros(); nj],
+            ia: vec![Matrix6::zeros(); nj],
+            pa: vec![Vector6::zeros(); nj],
+            c: vec![Motion::zero(); nj],
+            aba_u: vec![Vector6::zeros(); nj],
+            aba_dinv: vec![0.0; nj],
+            aba_uval: vec![0.0; nj],
+            mass: vec![0.0; nj],
+            com: vec![Vector3::zeros(); nj],
+            vcom: Vector3::zeros(),
+            jcom: nalgebra::Matrix3xX::zeros(nv),
+            ltdl: DMatrix::zeros(nv, nv),
+            tmp_nv: DVector::zeros(nv),
+            jframe: Matrix6xX::zeros(nv),
+        }
+    }
+}
