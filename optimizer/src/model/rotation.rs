@@ -154,15 +154,16 @@ mod tests {
     /// A deterministic spread of angle triples, including gimbal-lock neighbourhoods.
     fn samples() -> Vec<[f64; 3]> {
         let mut v = Vec::new();
+        let h = std::f64::consts::FRAC_PI_2;
         let vals = [
             -3.0,
-            -1.5707963267948966,
+            -h,
             -1.2,
             -0.3,
             0.0,
             0.4,
             1.1,
-            1.5707963267948966,
+            h,
             2.9,
         ];
         for &a in &vals {

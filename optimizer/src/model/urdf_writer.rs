@@ -15,7 +15,8 @@
 //!   ([`DEFAULT_EFFORT`], [`DEFAULT_VELOCITY`]) until actuator limits are modelled.
 //! - Contact frames are links on `fixed` joints `<frame>_joint` from their body; markers likewise (off by default).
 //! - Links and joints are written depth-first from the root, children in the description's (the `.osim`'s) order.
-//! - Segment groups are written as `<gaitopt_segment name=… links=…/>` elements, ignored by URDF readers.
+//! - Segment groups are written as `<gaitopt_segment name=… links=…/>` elements and the contact frames are listed
+//!   as `<gaitopt_contact_frame name=…/>` (ignored by URDF readers; read back by [`read_metadata`]).
 
 use std::collections::HashSet;
 use std::fmt::Write as _;
@@ -201,6 +202,11 @@ pub fn write_urdf(desc: &ModelDescription, opts: &UrdfOptions) -> Result<String,
             esc(&s.name),
             esc(&s.bodies.join(" "))
         );
+    }
+    if opts.contact_frames {
+        for f in &desc.contact_frames {
+            let _ = writeln!(out, "  <gaitopt_contact_frame name=\"{}\"/>", esc(&f.name));
+        }
     }
     let _ = writeln!(out, "</robot>");
     Ok(out)
@@ -396,4 +402,37 @@ fn write_joint(
         );
     }
     let _ = writeln!(out, "  </joint>");
+}
+
+/// The project's metadata found in a URDF written by [`write_urdf`].
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct UrdfMetadata {
+    /// Segment groups: `(segment name, links)`.
+    pub segments: Vec<(String, Vec<String>)>,
+    /// Names of the contact frames.
+    pub contact_frames: Vec<String>,
+}
+
+/// Reads the `<gaitopt_segment>` and `<gaitopt_contact_frame>` elements of a URDF; `file` labels errors.
+pub fn read_metadata(urdf: &str, file: &str) -> Result<UrdfMetadata, String> {
+    let doc = roxmltree::Document::parse(urdf)
+        .map_err(|e| format!("{file}: not well-formed XML: {e}"))?;
+    let mut m = UrdfMetadata::default();
+    for n in doc.root_element().children().filter(|n| n.is_element()) {
+        match n.tag_name().name() {
+            "gaitopt_segment" => m.segments.push((
+                n.attribute("name").unwrap_or("").to_string(),
+                n.attribute("links")
+                    .unwrap_or("")
+                    .split_whitespace()
+                    .map(str::to_string)
+                    .collect(),
+            )),
+            "gaitopt_contact_frame" => m
+                .contact_frames
+                .push(n.attribute("name").unwrap_or("").to_string()),
+            _ => {}
+        }
+    }
+    Ok(m)
 }

@@ -1,0 +1,39 @@
+//! Command-line parsing (clap derive) and dispatch.
+//!
+//! Subcommands: `gait model import|build|info`. Room is left for `optimize`, `validate`, `report`, `run` and
+//! `bench`, which are not implemented yet.
+
+mod fsio;
+mod model;
+
+use clap::{Parser, Subcommand};
+
+/// The gaitopt command line.
+#[derive(Debug, Parser)]
+#[command(
+    name = "gait",
+    version,
+    about = "Human walking by optimal control on the LAAS whole-body model"
+)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Top-level subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Import, scale and inspect the whole-body model.
+    #[command(subcommand)]
+    Model(model::ModelCommand),
+    // Later: Optimize, Validate, Report, Run, Bench.
+}
+
+/// Parses the command line and runs it.
+pub fn run() -> anyhow::Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Model(cmd) => model::run(cmd),
+    }
+}
