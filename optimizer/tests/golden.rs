@@ -231,12 +231,9 @@ fn dvec(x: &[f64]) -> DVector<f64> {
     DVector::from_row_slice(x)
 }
 
-/// The golden files in `tests/data`, sorted.
-fn golden_files() -> Vec<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests")
-        .join("data");
-    let mut out: Vec<PathBuf> = std::fs::read_dir(&dir)
+/// The `*_golden.json` files of `dir`, sorted.
+fn golden_files_in(dir: &Path) -> Vec<PathBuf> {
+    let mut out: Vec<PathBuf> = std::fs::read_dir(dir)
         .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
         .map(|e| e.expect("directory entry").path())
         .filter(|p| {
@@ -246,6 +243,20 @@ fn golden_files() -> Vec<PathBuf> {
         })
         .collect();
     out.sort();
+    out
+}
+
+/// The golden files of `tests/data`, then those of the directory named by `GAIT_GOLDEN_EXTRA_DIR` if set (to try
+/// a new model before committing its golden file).
+fn golden_files() -> Vec<PathBuf> {
+    let mut out = golden_files_in(
+        &Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests")
+            .join("data"),
+    );
+    if let Some(extra) = std::env::var_os("GAIT_GOLDEN_EXTRA_DIR") {
+        out.extend(golden_files_in(Path::new(&extra)));
+    }
     out
 }
 
