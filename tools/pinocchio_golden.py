@@ -13,7 +13,8 @@ double precision:
 - placements oMf, LOCAL and LOCAL_WORLD_ALIGNED Jacobians, LOCAL velocity, LOCAL spatial and classical
   acceleration (with the state's a) of the listed frames;
 - the centre of mass, its velocity and Jacobian; rnea(q, v, a); M (crba, symmetrized); nle; g; aba(q, v, tau);
-- for each named contact set, Crocoddyl-convention contact dynamics (LOCAL frames, Baumgarte gains) solved as a
+- for each named contact set (with the condition number of J M⁻¹ Jᵀ, which bounds the attainable agreement),
+  Crocoddyl-convention contact dynamics (LOCAL frames, Baumgarte gains) solved as a
   KKT system in numpy, and impulse dynamics (restitution 0, and 0.3 on every fourth state); both are cross-checked
   against `pin.forwardDynamics` / `pin.impulseDynamics` (the script fails if they disagree).
 
@@ -195,7 +196,13 @@ def state_record(model, data, q, v, a, tau, frames, contact_sets, gains, index):
             assert rel_close(v_plus, v_plus_p, CROSS_CHECK_RTOL), f"{name}: numpy v_plus != pin.impulseDynamics"
             assert rel_close(imp, imp_p, CROSS_CHECK_RTOL), f"{name}: numpy impulse != pin.impulseDynamics"
             impulses.append({"restitution": e, "v_plus": flat(v_plus), "impulse": flat(imp)})
+        # The conditioning of J M⁻¹ Jᵀ bounds how well any solver (this one, Pinocchio's, the Rust one) can
+        # agree at this state: about cond · 1e-16 relative.
+        cond = float(np.linalg.cond(jc @ np.linalg.solve(m, jc.T)))
+        if cond > 1e8:
+            print(f"warning: state {index}, {name}: cond(J M⁻¹ Jᵀ) = {cond:.1e}", file=sys.stderr)
         cs[name] = {
+            "delassus_condition": cond,
             "references": [placement(r) for r in refs],
             "gamma": flat(gamma),
             "ddq": flat(ddq_c),

@@ -99,6 +99,7 @@ struct ImpulseRecord {
 
 #[derive(Deserialize)]
 struct ContactRecord {
+    delassus_condition: f64,
     references: Vec<Placement>,
     gamma: Vec<f64>,
     ddq: Vec<f64>,
@@ -466,7 +467,10 @@ fn check_state(golden: &Golden, model: &Model, data: &mut Data, k: usize, report
             set.name
         );
         let mut cd = ContactData::new(model, &contacts);
-        let at = format!("state {k}, {}", set.name);
+        let at = format!(
+            "state {k}, {} (cond(J M⁻¹ Jᵀ) {:.1e})",
+            set.name, rec.delassus_condition
+        );
         match contact_dynamics(model, data, &mut cd, &contacts, &q, &v, &tau, 0.0) {
             Ok(()) => {
                 report.check(
