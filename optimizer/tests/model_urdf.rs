@@ -203,12 +203,10 @@ fn generic_stature_and_scaling() {
     let sc = scale(&d, &s).unwrap();
     assert!((stature(&sc).unwrap() - 1.80).abs() < 1e-12);
     assert!((sc.total_mass() - 80.0).abs() < 1e-12);
-    let k = 80.0 / d.total_mass();
+    // Lengths scale by one factor (masses, CoMs and inertias belong to the scaling's own tests).
     let l = 1.80 / h0;
-    let (a, b) = (d.body("femur_r").unwrap(), sc.body("femur_r").unwrap());
-    assert!((b.mass / a.mass - k).abs() < 1e-12);
-    assert!((b.inertia[0][0] / a.inertia[0][0] - k * l * l).abs() < 1e-12);
-    assert!((b.com[1] / a.com[1] - l).abs() < 1e-12);
+    let (a, b) = (&d.joints[0], &sc.joints[0]);
+    assert!((b.location_in_parent[1] / a.location_in_parent[1] - l).abs() < 1e-12);
     let heel = sc
         .contact_frames
         .iter()
