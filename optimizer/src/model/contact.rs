@@ -34,7 +34,8 @@ pub fn sole_orientation(heel: [f64; 3], toe: [f64; 3]) -> [f64; 3] {
     let n = n.normalize();
     let y = n.cross(&x);
     let r = Matrix3::from_columns(&[x, y, n]);
-    matrix_to_euler_xyz_body_fixed(&r)
+    // `+ 0.0` turns a −0 into +0 (no "-0.0" in written files).
+    matrix_to_euler_xyz_body_fixed(&r).map(|a| a + 0.0)
 }
 
 /// The default contact frames for every `calcn_r` / `calcn_l` body of `desc` (unscaled generic figures).
