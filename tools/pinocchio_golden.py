@@ -4,11 +4,12 @@
 Usage:
     python3 tools/pinocchio_golden.py URDF OUT.json [--states 24] [--seed 1]
         [--frames heel_r,toe_r,...] [--contacts NAME=FRAME:KIND[,FRAME:KIND...]]... [--gains KP,KD]
+        [--translation-bound 1]
 
 The model is built exactly as the Rust side builds it: `pin.buildModelFromUrdf(URDF, pin.JointModelFreeFlyer())`.
-At N random states (q from `pin.randomConfiguration` with the free-flyer translation bounded to [-1, 1]^3 and the
-joints within their URDF limits; v, a, tau standard normal from a seeded numpy generator) it records, with full
-double precision:
+At N random states (q from `pin.randomConfiguration` with the free-flyer translation bounded to [-B, B]^3, B = 1
+unless --translation-bound, and the joints within their URDF limits; v, a, tau standard normal from a seeded numpy
+generator) it records, with full double precision:
 
 - placements oMf, LOCAL and LOCAL_WORLD_ALIGNED Jacobians, LOCAL velocity, LOCAL spatial and classical
   acceleration (with the state's a) of the listed frames;
@@ -227,6 +228,12 @@ def main():
         help="a contact set NAME=FRAME:KIND[,FRAME:KIND...], KIND 3d or 6d (repeatable; default: the toy's sets)",
     )
     ap.add_argument("--gains", default="100,20", help="Baumgarte gains KP,KD")
+    ap.add_argument(
+        "--translation-bound",
+        type=float,
+        default=1.0,
+        help="the free-flyer translation is drawn in [-B, B]^3 (default 1)",
+    )
     args = ap.parse_args()
 
     frames = [f for f in args.frames.split(",") if f]
@@ -246,8 +253,8 @@ def main():
     # Finite bounds for the free-flyer translation; the joints keep their URDF limits.
     lower = model.lowerPositionLimit.copy()
     upper = model.upperPositionLimit.copy()
-    lower[:3] = -1.0
-    upper[:3] = 1.0
+    lower[:3] = -args.translation_bound
+    upper[:3] = args.translation_bound
     model.lowerPositionLimit = lower
     model.upperPositionLimit = upper
 
@@ -269,6 +276,7 @@ def main():
         "numpy_version": np.__version__,
         "urdf": os.path.relpath(os.path.abspath(args.urdf), out_dir),
         "seed": args.seed,
+        "translation_bound": args.translation_bound,
         "model": {
             "nq": model.nq,
             "nv": model.nv,
