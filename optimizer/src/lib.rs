@@ -5,7 +5,8 @@
 //! frame, joints in depth-first order, a Model/Data split where `Data` is preallocated and the algorithms do not
 //! allocate.
 
-pub mod spatial;
+pub mod algorithms;
 pub mod model;
 pub mod multibody;
-pub mod algorithms;
+pub mod numdiff;
+pub mod spatial;

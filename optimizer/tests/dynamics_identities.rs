@@ -13,7 +13,7 @@ use gait_optimizer::algorithms::contact::{
 use gait_optimizer::algorithms::factorization::{factorize, solve_in_place};
 use gait_optimizer::algorithms::*;
 use gait_optimizer::multibody::{Data, Model};
-use gait_optimizer::spatial::{SE3, exp6, Motion};
+use gait_optimizer::spatial::{Motion, SE3, exp6};
 use nalgebra::{DMatrix, DVector, Matrix6xX, Vector3};
 use rand::Rng;
 
@@ -30,11 +30,17 @@ fn aba_inverts_rnea_and_crba_rebuilds_it() {
             let (q, v, a, _) = random_state(&model, &mut r);
             let tau = rnea(&model, &mut d, &q, &v, &a).clone();
             let a2 = aba(&model, &mut d, &q, &v, &tau).clone();
-            assert!(rel_err(a2.as_slice(), a.as_slice()) < 1e-10, "ABA(RNEA(a)) != a");
+            assert!(
+                rel_err(a2.as_slice(), a.as_slice()) < 1e-10,
+                "ABA(RNEA(a)) != a"
+            );
             let m = crba(&model, &mut d, &q).clone();
             let b = nonlinear_effects(&model, &mut d, &q, &v).clone();
             let tau2 = &m * &a + &b;
-            assert!(rel_err(tau2.as_slice(), tau.as_slice()) < 1e-10, "M a + b != RNEA");
+            assert!(
+                rel_err(tau2.as_slice(), tau.as_slice()) < 1e-10,
+                "M a + b != RNEA"
+            );
             let g = generalized_gravity(&model, &mut d, &q).clone();
             let b0 = nonlinear_effects(&model, &mut d, &q, &DVector::zeros(model.nv)).clone();
             assert!(rel_err(g.as_slice(), b0.as_slice()) < 1e-12);
@@ -76,16 +82,23 @@ fn jacobians_match_finite_differences() {
                 let jv = &jf * &v;
                 // Local twist by central differences: log6(M⁻·M⁺)/(2h) in the frame at q.
                 let m0 = d.o_mf[fid];
-                let fd = gait_optimizer::spatial::log6(&dm.o_mf[fid].inv_compose(&dp.o_mf[fid])).to_vector() / (2.0 * h);
+                let fd = gait_optimizer::spatial::log6(&dm.o_mf[fid].inv_compose(&dp.o_mf[fid]))
+                    .to_vector()
+                    / (2.0 * h);
                 let _ = m0;
-                assert!(rel_err(jv.as_slice(), fd.as_slice()) < 1e-6, "frame {} LOCAL", model.frames[fid].name);
+                assert!(
+                    rel_err(jv.as_slice(), fd.as_slice()) < 1e-6,
+                    "frame {} LOCAL",
+                    model.frames[fid].name
+                );
                 frame_jacobian(&model, &d, fid, ReferenceFrame::LocalWorldAligned, &mut jf);
                 let jv = &jf * &v;
                 let dp_ = (dp.o_mf[fid].translation - dm.o_mf[fid].translation) / (2.0 * h);
                 assert!(rel_err(&jv.as_slice()[0..3], dp_.as_slice()) < 1e-6);
                 // The frame velocity from the kinematics equals J v.
                 forward_kinematics_vel(&model, &mut d, &q, &v);
-                let fv = frame_velocity(&model, &d, fid, ReferenceFrame::LocalWorldAligned).to_vector();
+                let fv =
+                    frame_velocity(&model, &d, fid, ReferenceFrame::LocalWorldAligned).to_vector();
                 assert!(rel_err(fv.as_slice(), jv.as_slice()) < 1e-10);
             }
             let c = com_jacobian(&model, &mut d, &q);
@@ -122,9 +135,16 @@ fn frame_accelerations_match_finite_differences() {
         };
         let (pp, p0, pm) = (pos(h), pos(0.0), pos(-h));
         for fid in 0..model.frames.len() {
-            let acc = frame_classical_acceleration(&model, &d, fid, ReferenceFrame::LocalWorldAligned).linear;
-            let fd = (pp[fid].translation - p0[fid].translation * 2.0 + pm[fid].translation) / (h * h);
-            assert!(rel_err(acc.as_slice(), fd.as_slice()) < 2e-5, "frame {}", model.frames[fid].name);
+            let acc =
+                frame_classical_acceleration(&model, &d, fid, ReferenceFrame::LocalWorldAligned)
+                    .linear;
+            let fd =
+                (pp[fid].translation - p0[fid].translation * 2.0 + pm[fid].translation) / (h * h);
+            assert!(
+                rel_err(acc.as_slice(), fd.as_slice()) < 2e-5,
+                "frame {}",
+                model.frames[fid].name
+            );
         }
     }
 }
@@ -181,7 +201,12 @@ fn energy_and_momentum_are_conserved() {
         (q, v) = step(&model, &mut d, &q, &v, 5e-4);
     }
     let e1 = energy(&model, &mut d, &q, &v);
-    assert!((e1 - e0).abs() < 1e-7 * e0.abs().max(1.0), "energy drift {} -> {}", e0, e1);
+    assert!(
+        (e1 - e0).abs() < 1e-7 * e0.abs().max(1.0),
+        "energy drift {} -> {}",
+        e0,
+        e1
+    );
     model.gravity = Motion::zero();
     let h0 = momentum(&model, &mut d, &q0, &v0);
     let (mut q, mut v) = (q0.clone(), v0.clone());
@@ -189,7 +214,10 @@ fn energy_and_momentum_are_conserved() {
         (q, v) = step(&model, &mut d, &q, &v, 5e-4);
     }
     let h1 = momentum(&model, &mut d, &q, &v);
-    assert!(rel_err(h1.as_slice(), h0.as_slice()) < 1e-8, "momentum {h0} -> {h1}");
+    assert!(
+        rel_err(h1.as_slice(), h0.as_slice()) < 1e-8,
+        "momentum {h0} -> {h1}"
+    );
 }
 
 #[test]
@@ -210,16 +238,34 @@ fn integrate_and_difference_invert_each_other() {
     }
 }
 
-fn random_contacts(model: &Model, r: &mut impl Rng, d: &Data, spec: &[(usize, ContactKind)]) -> Vec<RigidContact> {
+fn random_contacts(
+    model: &Model,
+    r: &mut impl Rng,
+    d: &Data,
+    spec: &[(usize, ContactKind)],
+) -> Vec<RigidContact> {
     spec.iter()
         .map(|&(frame, kind)| {
             let off = Motion::new(
-                Vector3::new(r.gen_range(-0.01..0.01), r.gen_range(-0.01..0.01), r.gen_range(-0.01..0.01)),
-                Vector3::new(r.gen_range(-0.02..0.02), r.gen_range(-0.02..0.02), r.gen_range(-0.02..0.02)),
+                Vector3::new(
+                    r.gen_range(-0.01..0.01),
+                    r.gen_range(-0.01..0.01),
+                    r.gen_range(-0.01..0.01),
+                ),
+                Vector3::new(
+                    r.gen_range(-0.02..0.02),
+                    r.gen_range(-0.02..0.02),
+                    r.gen_range(-0.02..0.02),
+                ),
             );
             let reference: SE3 = d.o_mf[frame].compose(&exp6(&off));
             let _ = model;
-            RigidContact { kind, frame, reference, gains: [100.0, 20.0] }
+            RigidContact {
+                kind,
+                frame,
+                reference,
+                gains: [100.0, 20.0],
+            }
         })
         .collect()
 }
@@ -230,9 +276,18 @@ fn contact_dynamics_satisfies_constraints() {
     let model = random_model(20, 6);
     let frame = |n: &str| model.frame_id(n).unwrap();
     let sets = [
-        vec![(frame("tip_19"), ContactKind::Placement6D), (frame("tip_20"), ContactKind::Placement6D)],
-        vec![(frame("tip_18"), ContactKind::Point3D), (frame("tip_20"), ContactKind::Point3D)],
-        vec![(frame("tip_18"), ContactKind::Placement6D), (frame("tip_20"), ContactKind::Point3D)],
+        vec![
+            (frame("tip_19"), ContactKind::Placement6D),
+            (frame("tip_20"), ContactKind::Placement6D),
+        ],
+        vec![
+            (frame("tip_18"), ContactKind::Point3D),
+            (frame("tip_20"), ContactKind::Point3D),
+        ],
+        vec![
+            (frame("tip_18"), ContactKind::Placement6D),
+            (frame("tip_20"), ContactKind::Point3D),
+        ],
         vec![(frame("tip_17"), ContactKind::Point3D)],
     ];
     let mut d = Data::new(&model);
@@ -247,7 +302,11 @@ fn contact_dynamics_satisfies_constraints() {
             contact_dynamics(&model, &mut d, &mut cd, &contacts, &q, &v, &tau, 0.0).unwrap();
             let a = d.ddq.clone();
             let resid = &cd.jc * &a + &cd.gamma;
-            assert!(resid.amax() < 1e-8 * (1.0 + cd.gamma.amax()), "J a + γ = {}", resid.amax());
+            assert!(
+                resid.amax() < 1e-8 * (1.0 + cd.gamma.amax()),
+                "J a + γ = {}",
+                resid.amax()
+            );
             // M a + b = τ + Jᵀ λ
             let m = crba(&model, &mut d, &q).clone();
             let b = nonlinear_effects(&model, &mut d, &q, &v).clone();
@@ -262,8 +321,11 @@ fn contact_dynamics_satisfies_constraints() {
                 let off = cd.offsets[k];
                 let vf = frame_velocity(&model, &d, c.frame, ReferenceFrame::Local);
                 if c.kind == ContactKind::Point3D {
-                    let acc = frame_classical_acceleration(&model, &d, c.frame, ReferenceFrame::Local).linear;
-                    let e = d.o_mf[c.frame].rotation.transpose() * (d.o_mf[c.frame].translation - c.reference.translation);
+                    let acc =
+                        frame_classical_acceleration(&model, &d, c.frame, ReferenceFrame::Local)
+                            .linear;
+                    let e = d.o_mf[c.frame].rotation.transpose()
+                        * (d.o_mf[c.frame].translation - c.reference.translation);
                     let expect = acc + e * 100.0 + vf.linear * 20.0;
                     assert!(rel_err(&cd.gamma.as_slice()[off..off + 3], expect.as_slice()) < 1e-12);
                 }
@@ -291,7 +353,10 @@ fn redundant_contacts_are_reported() {
     forward_kinematics(&model, &mut d, &q);
     update_frame_placements(&model, &mut d);
     // tip_8 and l8 are on one body: 3 + 3 + 6 rows on one body are rank-deficient.
-    let spec = [(model.frame_id("tip_8").unwrap(), ContactKind::Placement6D), (model.frame_id("l8").unwrap(), ContactKind::Point3D)];
+    let spec = [
+        (model.frame_id("tip_8").unwrap(), ContactKind::Placement6D),
+        (model.frame_id("l8").unwrap(), ContactKind::Point3D),
+    ];
     let contacts = random_contacts(&model, &mut r, &d, &spec);
     let mut cd = ContactData::new(&model, &contacts);
     let e = contact_dynamics(&model, &mut d, &mut cd, &contacts, &q, &v, &tau, 0.0);

@@ -7,16 +7,27 @@ use nalgebra::{DVector, Matrix6, Vector6};
 
 /// Joint accelerations `a = M⁻¹(τ − b)` into `data.ddq` (also returned). Fills placements, velocities and
 /// `data.a_gf` (accelerations including the gravity offset).
-pub fn aba<'a>(model: &Model, data: &'a mut Data, q: &DVector<f64>, v: &DVector<f64>, tau: &DVector<f64>) -> &'a DVector<f64> {
+pub fn aba<'a>(
+    model: &Model,
+    data: &'a mut Data,
+    q: &DVector<f64>,
+    v: &DVector<f64>,
+    tau: &DVector<f64>,
+) -> &'a DVector<f64> {
     data.v[0] = Motion::zero();
     // Pass 1: kinematics, velocity products, rigid-body inertias and bias forces.
     for i in 1..model.njoints {
         let kind = &model.kinds[i];
         let iq = model.idx_q[i];
         let iv = model.idx_v[i];
-        data.li_mi[i] = model.placements[i].compose(&joint_transform(kind, &q.as_slice()[iq..iq + kind.nq()]));
+        data.li_mi[i] =
+            model.placements[i].compose(&joint_transform(kind, &q.as_slice()[iq..iq + kind.nq()]));
         let p = model.parents[i];
-        data.o_mi[i] = if p == 0 { data.li_mi[i] } else { data.o_mi[p].compose(&data.li_mi[i]) };
+        data.o_mi[i] = if p == 0 {
+            data.li_mi[i]
+        } else {
+            data.o_mi[p].compose(&data.li_mi[i])
+        };
         let vj = joint_motion(kind, &v.as_slice()[iv..iv + kind.nv()]);
         data.v[i] = data.li_mi[i].act_inv_motion(&data.v[p]) + vj;
         data.c[i] = data.v[i].cross(&vj);
@@ -71,14 +82,18 @@ pub fn aba<'a>(model: &Model, data: &'a mut Data, q: &DVector<f64>, v: &DVector<
         let ap = data.li_mi[i].act_inv_motion(&data.a_gf[p]) + data.c[i];
         match &model.kinds[i] {
             JointKind::Revolute { axis } => {
-                let qdd = data.aba_dinv[i] * (data.aba_uval[i] - data.aba_u[i].dot(&ap.to_vector()));
+                let qdd =
+                    data.aba_dinv[i] * (data.aba_uval[i] - data.aba_u[i].dot(&ap.to_vector()));
                 data.ddq[iv] = qdd;
                 data.a_gf[i] = ap + Motion::new(nalgebra::Vector3::zeros(), axis * qdd);
             }
             JointKind::FreeFlyer => {
                 let t = Vector6::from_column_slice(&tau.as_slice()[iv..iv + 6]);
                 let rhs = t - data.pa[i] - data.ia[i] * ap.to_vector();
-                let qdd = data.ia[i].cholesky().map(|c| c.solve(&rhs)).unwrap_or_else(|| Vector6::repeat(f64::NAN));
+                let qdd = data.ia[i]
+                    .cholesky()
+                    .map(|c| c.solve(&rhs))
+                    .unwrap_or_else(|| Vector6::repeat(f64::NAN));
                 for k in 0..6 {
                     data.ddq[iv + k] = qdd[k];
                 }

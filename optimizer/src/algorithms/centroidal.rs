@@ -7,7 +7,11 @@ use nalgebra::{DVector, Vector3};
 fn subtree_coms(model: &Model, data: &mut Data) {
     for i in 0..model.njoints {
         data.mass[i] = model.inertias[i].mass;
-        data.com[i] = if i == 0 { Vector3::zeros() } else { data.o_mi[i].act_point(&model.inertias[i].lever) * data.mass[i] };
+        data.com[i] = if i == 0 {
+            Vector3::zeros()
+        } else {
+            data.o_mi[i].act_point(&model.inertias[i].lever) * data.mass[i]
+        };
     }
     for i in (1..model.njoints).rev() {
         let p = model.parents[i];
@@ -30,7 +34,12 @@ pub fn center_of_mass(model: &Model, data: &mut Data, q: &DVector<f64>) -> Vecto
 }
 
 /// Whole-body CoM position and velocity at `(q, v)`; the velocity also goes to `data.vcom`.
-pub fn center_of_mass_velocity(model: &Model, data: &mut Data, q: &DVector<f64>, v: &DVector<f64>) -> (Vector3<f64>, Vector3<f64>) {
+pub fn center_of_mass_velocity(
+    model: &Model,
+    data: &mut Data,
+    q: &DVector<f64>,
+    v: &DVector<f64>,
+) -> (Vector3<f64>, Vector3<f64>) {
     super::forward_kinematics_vel(model, data, q, v);
     subtree_coms(model, data);
     let mut p = Vector3::zeros();

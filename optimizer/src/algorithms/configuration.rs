@@ -1,7 +1,9 @@
 //! The configuration space: integrate, difference, neutral, random and normalize, with SE(3) for the free-flyer.
 
 use crate::multibody::{JointKind, Model};
-use crate::spatial::{Motion, SE3, exp6, log6, matrix_to_quat, quat_to_matrix, random_unit_quaternion};
+use crate::spatial::{
+    Motion, SE3, exp6, log6, matrix_to_quat, quat_to_matrix, random_unit_quaternion,
+};
 use nalgebra::{DVector, Vector3};
 use rand::Rng;
 
@@ -17,7 +19,10 @@ pub fn neutral(model: &Model) -> DVector<f64> {
 }
 
 fn ff_placement(q: &[f64]) -> SE3 {
-    SE3::new(quat_to_matrix(q[3], q[4], q[5], q[6]), Vector3::new(q[0], q[1], q[2]))
+    SE3::new(
+        quat_to_matrix(q[3], q[4], q[5], q[6]),
+        Vector3::new(q[0], q[1], q[2]),
+    )
 }
 
 fn write_ff(m: &SE3, out: &mut [f64]) {
@@ -36,7 +41,10 @@ pub fn integrate_into(model: &Model, q: &DVector<f64>, v: &DVector<f64>, out: &m
         match model.kinds[j] {
             JointKind::FreeFlyer => {
                 let m0 = ff_placement(&q.as_slice()[iq..iq + 7]);
-                let dv = Motion::new(Vector3::new(v[iv], v[iv + 1], v[iv + 2]), Vector3::new(v[iv + 3], v[iv + 4], v[iv + 5]));
+                let dv = Motion::new(
+                    Vector3::new(v[iv], v[iv + 1], v[iv + 2]),
+                    Vector3::new(v[iv + 3], v[iv + 4], v[iv + 5]),
+                );
                 let m1 = m0.compose(&exp6(&dv));
                 write_ff(&m1, &mut out.as_mut_slice()[iq..iq + 7]);
             }
@@ -53,7 +61,12 @@ pub fn integrate(model: &Model, q: &DVector<f64>, v: &DVector<f64>) -> DVector<f
 }
 
 /// `q1 ⊖ q0`: the velocity that takes `q0` to `q1` in unit time, into `out`.
-pub fn difference_into(model: &Model, q0: &DVector<f64>, q1: &DVector<f64>, out: &mut DVector<f64>) {
+pub fn difference_into(
+    model: &Model,
+    q0: &DVector<f64>,
+    q1: &DVector<f64>,
+    out: &mut DVector<f64>,
+) {
     for j in 1..model.njoints {
         let iq = model.idx_q[j];
         let iv = model.idx_v[j];

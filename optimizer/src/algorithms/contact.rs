@@ -117,7 +117,12 @@ fn fill_jacobians(model: &Model, data: &Data, cd: &mut ContactData, contacts: &[
 }
 
 /// `M⁻¹Jᵀ`, the Delassus matrix and its Cholesky factor (needs the factorization of M in `data.ltdl`).
-fn factor_contact_space(model: &Model, data: &Data, cd: &mut ContactData, damping: f64) -> Result<(), DynamicsError> {
+fn factor_contact_space(
+    model: &Model,
+    data: &Data,
+    cd: &mut ContactData,
+    damping: f64,
+) -> Result<(), DynamicsError> {
     let nc = cd.nc;
     for r in 0..nc {
         for col in 0..model.nv {
@@ -183,7 +188,12 @@ pub fn contact_dynamics(
                 }
             }
             ContactKind::Point3D => {
-                let af = super::frame_classical_acceleration(model, data, c.frame, ReferenceFrame::Local);
+                let af = super::frame_classical_acceleration(
+                    model,
+                    data,
+                    c.frame,
+                    ReferenceFrame::Local,
+                );
                 let err = o_mf.rotation.transpose() * (o_mf.translation - c.reference.translation);
                 let gam = af.linear + err * kp + vf.linear * kd;
                 for r in 0..3 {

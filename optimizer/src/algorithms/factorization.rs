@@ -42,29 +42,66 @@ pub fn ltdl_in_place(parents: &[usize], h: &mut DMatrix<f64>) -> bool {
 pub fn solve_in_place(model: &Model, ltdl: &DMatrix<f64>, mut x: DVectorViewMut<f64>) {
     let parents = &model.parents_v;
     let n = parents.len();
+    let h = ltdl.as_slice(); // column-major: h[i + j n] = H(i, j)
+    let x = x.as_mut_slice();
     // Lᵀ y = b
     for i in (0..n).rev() {
         let yi = x[i];
         let mut j = parents[i];
         while j != ROOT {
-            x[j] -= ltdl[(i, j)] * yi;
+            x[j] -= h[i + j * n] * yi;
             j = parents[j];
         }
     }
-    // D z = y
+    // D z = y, then L x = z
     for i in 0..n {
-        x[i] /= ltdl[(i, i)];
-    }
-    // L x = z
-    for i in 0..n {
+        let mut s = x[i] / h[i + i * n];
         let mut j = parents[i];
-        let mut s = x[i];
         while j != ROOT {
-            s -= ltdl[(i, j)] * x[j];
+            s -= h[i + j * n] * x[j];
             j = parents[j];
         }
         x[i] = s;
     }
+}
+
+/// `M⁻¹ = L⁻¹ D⁻¹ L⁻ᵀ` from the tree factorization. `L⁻¹` keeps the tree's sparsity (entries only between a
+/// dof and its ancestors), so it costs O(Σ depth²); then `M⁻¹ = W Wᵀ` with `W = L⁻¹ D^-½` is one blocked,
+/// vectorized product. `work` and `work_t` (nv × nv) receive `W` and `Wᵀ`.
+pub fn inverse_from_ltdl(
+    model: &Model,
+    ltdl: &DMatrix<f64>,
+    work: &mut DMatrix<f64>,
+    work_t: &mut DMatrix<f64>,
+    minv: &mut DMatrix<f64>,
+) {
+    let n = model.nv;
+    let sup = &model.supports_v;
+    let h = ltdl.as_slice();
+    work.fill(0.0);
+    let w = work.as_mut_slice(); // w[i + k n] = L⁻¹(i, k), non-zero only for k an ancestor of i (or i)
+    for i in 0..n {
+        let si = &sup[i];
+        let d = si.len();
+        w[i + i * n] = 1.0;
+        // L⁻¹(i, k) = −Σ_{j ancestor of i, j ⪰ k} L(i, j) L⁻¹(j, k), for k from the nearest ancestor rootwards.
+        for a in (0..d - 1).rev() {
+            let k = si[a];
+            let mut s = 0.0;
+            for &j in &si[a..d - 1] {
+                s -= h[i + j * n] * w[j + k * n];
+            }
+            w[i + k * n] = s;
+        }
+    }
+    for k in 0..n {
+        let sd = 1.0 / h[k + k * n].sqrt();
+        for i in k..n {
+            w[i + k * n] *= sd;
+        }
+    }
+    work.transpose_to(work_t);
+    minv.gemm(1.0, work, work_t, 0.0);
 }
 
 /// Dense in-place Cholesky `A = L Lᵀ` of the leading `n × n` block (lower triangle); false if not positive

@@ -32,7 +32,10 @@ pub(crate) fn fill_joint_jacobians(model: &Model, data: &mut Data) {
                 for k in 0..6 {
                     let mut e = [0.0; 6];
                     e[k] = 1.0;
-                    let m = o.act_motion(&Motion::new(Vector3::new(e[0], e[1], e[2]), Vector3::new(e[3], e[4], e[5])));
+                    let m = o.act_motion(&Motion::new(
+                        Vector3::new(e[0], e[1], e[2]),
+                        Vector3::new(e[3], e[4], e[5]),
+                    ));
                     set_col(&mut data.j, iv + k, &m);
                 }
             }
@@ -58,12 +61,21 @@ pub(crate) fn set_col(j: &mut Matrix6xX<f64>, c: usize, m: &Motion) {
 #[inline]
 pub(crate) fn get_col(j: &Matrix6xX<f64>, c: usize) -> Motion {
     let col = j.column(c);
-    Motion::new(Vector3::new(col[0], col[1], col[2]), Vector3::new(col[3], col[4], col[5]))
+    Motion::new(
+        Vector3::new(col[0], col[1], col[2]),
+        Vector3::new(col[3], col[4], col[5]),
+    )
 }
 
 /// Jacobian of a frame (6 × nv, zero outside the frame's supporting joints), from `data.j` and `data.o_mi` (call
 /// [`compute_joint_jacobians`] first). Rows are `[v; ω]` of the frame in `rf`.
-pub fn frame_jacobian(model: &Model, data: &Data, frame: usize, rf: ReferenceFrame, out: &mut Matrix6xX<f64>) {
+pub fn frame_jacobian(
+    model: &Model,
+    data: &Data,
+    frame: usize,
+    rf: ReferenceFrame,
+    out: &mut Matrix6xX<f64>,
+) {
     out.fill(0.0);
     let f = &model.frames[frame];
     let o_mf = data.o_mi[f.parent].compose(&f.placement);

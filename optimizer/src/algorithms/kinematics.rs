@@ -8,7 +8,10 @@ use nalgebra::{DVector, Vector3};
 #[inline]
 pub(crate) fn joint_motion(kind: &JointKind, v: &[f64]) -> Motion {
     match kind {
-        JointKind::FreeFlyer => Motion::new(Vector3::new(v[0], v[1], v[2]), Vector3::new(v[3], v[4], v[5])),
+        JointKind::FreeFlyer => Motion::new(
+            Vector3::new(v[0], v[1], v[2]),
+            Vector3::new(v[3], v[4], v[5]),
+        ),
         JointKind::Revolute { axis } => Motion::new(Vector3::zeros(), axis * v[0]),
     }
 }
@@ -19,7 +22,11 @@ pub fn forward_kinematics(model: &Model, data: &mut Data, q: &DVector<f64>) {
         let qi = &q.as_slice()[model.idx_q[i]..model.idx_q[i] + model.kinds[i].nq()];
         data.li_mi[i] = model.placements[i].compose(&joint_transform(&model.kinds[i], qi));
         let p = model.parents[i];
-        data.o_mi[i] = if p == 0 { data.li_mi[i] } else { data.o_mi[p].compose(&data.li_mi[i]) };
+        data.o_mi[i] = if p == 0 {
+            data.li_mi[i]
+        } else {
+            data.o_mi[p].compose(&data.li_mi[i])
+        };
     }
 }
 
@@ -36,7 +43,13 @@ pub fn forward_kinematics_vel(model: &Model, data: &mut Data, q: &DVector<f64>, 
 }
 
 /// Placements, velocities and spatial accelerations (local frames, gravity not included).
-pub fn forward_kinematics_acc(model: &Model, data: &mut Data, q: &DVector<f64>, v: &DVector<f64>, a: &DVector<f64>) {
+pub fn forward_kinematics_acc(
+    model: &Model,
+    data: &mut Data,
+    q: &DVector<f64>,
+    v: &DVector<f64>,
+    a: &DVector<f64>,
+) {
     forward_kinematics(model, data, q);
     data.v[0] = Motion::zero();
     data.a[0] = Motion::zero();
@@ -54,7 +67,11 @@ pub fn forward_kinematics_acc(model: &Model, data: &mut Data, q: &DVector<f64>, 
 /// Frame placements `oMf` from the joint placements of the last kinematics call.
 pub fn update_frame_placements(model: &Model, data: &mut Data) {
     for (k, f) in model.frames.iter().enumerate() {
-        data.o_mf[k] = if f.parent == 0 { f.placement } else { data.o_mi[f.parent].compose(&f.placement) };
+        data.o_mf[k] = if f.parent == 0 {
+            f.placement
+        } else {
+            data.o_mi[f.parent].compose(&f.placement)
+        };
     }
 }
 
@@ -89,7 +106,12 @@ pub fn frame_acceleration(model: &Model, data: &Data, frame: usize, rf: Referenc
 
 /// Classical acceleration of a frame: the linear part is the acceleration of the frame origin (`a + ω × v`); the
 /// angular part is the angular acceleration. Needs [`forward_kinematics_acc`].
-pub fn frame_classical_acceleration(model: &Model, data: &Data, frame: usize, rf: ReferenceFrame) -> Motion {
+pub fn frame_classical_acceleration(
+    model: &Model,
+    data: &Data,
+    frame: usize,
+    rf: ReferenceFrame,
+) -> Motion {
     let f = &model.frames[frame];
     let v = f.placement.act_inv_motion(&data.v[f.parent]);
     let mut a = f.placement.act_inv_motion(&data.a[f.parent]);

@@ -6,6 +6,7 @@ mod centroidal;
 pub mod configuration;
 pub mod contact;
 mod crba;
+pub mod derivatives;
 pub mod factorization;
 mod jacobians;
 mod kinematics;
@@ -16,7 +17,7 @@ pub use centroidal::{center_of_mass, center_of_mass_velocity, com_jacobian};
 pub use crba::crba;
 pub use jacobians::{ReferenceFrame, compute_joint_jacobians, frame_jacobian};
 pub use kinematics::{
-    forward_kinematics, forward_kinematics_acc, forward_kinematics_vel, frame_acceleration, frame_classical_acceleration,
-    frame_velocity, update_frame_placements,
+    forward_kinematics, forward_kinematics_acc, forward_kinematics_vel, frame_acceleration,
+    frame_classical_acceleration, frame_velocity, update_frame_placements,
 };
 pub use rnea::{generalized_gravity, nonlinear_effects, rnea};

@@ -6,37 +6,68 @@ use crate::spatial::{Force, Motion};
 use nalgebra::DVector;
 
 /// `τ = M(q)·a + b(q, v)`; result in `data.tau` (also returned). Fills `data.li_mi`, `o_mi`, `v`, `a_gf`, `f`.
-pub fn rnea<'a>(model: &Model, data: &'a mut Data, q: &DVector<f64>, v: &DVector<f64>, a: &DVector<f64>) -> &'a DVector<f64> {
+pub fn rnea<'a>(
+    model: &Model,
+    data: &'a mut Data,
+    q: &DVector<f64>,
+    v: &DVector<f64>,
+    a: &DVector<f64>,
+) -> &'a DVector<f64> {
     rnea_impl(model, data, q, Some(v), Some(a), true);
     &data.tau
 }
 
 /// `b(q, v)`, the Coriolis, centrifugal and gravity terms, in `data.nle`.
-pub fn nonlinear_effects<'a>(model: &Model, data: &'a mut Data, q: &DVector<f64>, v: &DVector<f64>) -> &'a DVector<f64> {
+pub fn nonlinear_effects<'a>(
+    model: &Model,
+    data: &'a mut Data,
+    q: &DVector<f64>,
+    v: &DVector<f64>,
+) -> &'a DVector<f64> {
     rnea_impl(model, data, q, Some(v), None, true);
     data.nle.copy_from(&data.tau);
     &data.nle
 }
 
 /// `g(q)`, the generalized gravity, in `data.g`.
-pub fn generalized_gravity<'a>(model: &Model, data: &'a mut Data, q: &DVector<f64>) -> &'a DVector<f64> {
+pub fn generalized_gravity<'a>(
+    model: &Model,
+    data: &'a mut Data,
+    q: &DVector<f64>,
+) -> &'a DVector<f64> {
     rnea_impl(model, data, q, None, None, true);
     data.g.copy_from(&data.tau);
     &data.g
 }
 
 /// The RNEA passes; `None` stands for a zero vector.
-pub(crate) fn rnea_impl(model: &Model, data: &mut Data, q: &DVector<f64>, v: Option<&DVector<f64>>, a: Option<&DVector<f64>>, gravity: bool) {
+pub(crate) fn rnea_impl(
+    model: &Model,
+    data: &mut Data,
+    q: &DVector<f64>,
+    v: Option<&DVector<f64>>,
+    a: Option<&DVector<f64>>,
+    gravity: bool,
+) {
     data.v[0] = Motion::zero();
-    data.a_gf[0] = if gravity { model.gravity.scale(-1.0) } else { Motion::zero() };
+    data.a_gf[0] = if gravity {
+        model.gravity.scale(-1.0)
+    } else {
+        Motion::zero()
+    };
     for i in 1..model.njoints {
         let kind = &model.kinds[i];
         let iq = model.idx_q[i];
         let iv = model.idx_v[i];
         let nv = kind.nv();
-        data.li_mi[i] = model.placements[i].compose(&joint_transform(kind, &q.as_slice()[iq..iq + kind.nq()]));
+        data.li_mi[i] =
+            model.placements[i].compose(&joint_transform(kind, &q.as_slice()[iq..iq + kind.nq()]));
         let p = model.parents[i];
-        data.o_mi[i] = if p == 0 { data.li_mi[i] } else { data.o_mi[p].compose(&data.li_mi[i]) };
+        data.o_mi[i] = if p == 0 {
+            data.li_mi[i]
+        } else {
+            data.o_mi[p].compose(&data.li_mi[i])
+        };
         let vj = match v {
             Some(v) => joint_motion(kind, &v.as_slice()[iv..iv + nv]),
             None => Motion::zero(),
@@ -48,7 +79,8 @@ pub(crate) fn rnea_impl(model: &Model, data: &mut Data, q: &DVector<f64>, v: Opt
         data.v[i] = data.li_mi[i].act_inv_motion(&data.v[p]) + vj;
         data.a_gf[i] = data.li_mi[i].act_inv_motion(&data.a_gf[p]) + aj + data.v[i].cross(&vj);
         let inertia = &model.inertias[i];
-        data.f[i] = inertia.apply(&data.a_gf[i]) + data.v[i].cross_force(&inertia.apply(&data.v[i]));
+        data.f[i] =
+            inertia.apply(&data.a_gf[i]) + data.v[i].cross_force(&inertia.apply(&data.v[i]));
     }
     for i in (1..model.njoints).rev() {
         let iv = model.idx_v[i];

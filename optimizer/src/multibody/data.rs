@@ -61,6 +61,28 @@ pub struct Data {
     pub tmp_nv: DVector<f64>,
     /// Frame Jacobian scratch (6 × nv).
     pub jframe: Matrix6xX<f64>,
+    /// Joint spatial velocities in the world frame (derivative algorithms).
+    pub ov: Vec<Motion>,
+    /// Joint spatial accelerations in the world frame, gravity offset included (derivative algorithms).
+    pub oa_gf: Vec<Motion>,
+    /// Subtree sums of `Y·[v×] − [v×*]·Y − [·×* (Y v)]` in the world frame (RNEA derivatives).
+    pub oecrb: Vec<Matrix6<f64>>,
+    /// Subtree sums of the spatial forces in the world frame (RNEA derivatives).
+    pub of: Vec<Force>,
+    /// Per velocity coordinate `Ycrb·S` (world), for the RNEA derivatives.
+    pub ys: Matrix6xX<f64>,
+    /// Per velocity coordinate `Ecrbᵀ·S` (world), for the RNEA derivatives.
+    pub es: Matrix6xX<f64>,
+    /// `∂τ/∂q` (RNEA derivatives; ∂a/∂q of ABA derivatives goes to `ddq_dq`).
+    pub dtau_dq: DMatrix<f64>,
+    /// `∂τ/∂v`.
+    pub dtau_dv: DMatrix<f64>,
+    /// `∂a/∂q` of forward dynamics.
+    pub ddq_dq: DMatrix<f64>,
+    /// `∂a/∂v` of forward dynamics.
+    pub ddq_dv: DMatrix<f64>,
+    /// `M⁻¹` (forward dynamics derivatives: `∂a/∂τ`), both triangles.
+    pub minv: DMatrix<f64>,
 }
 
 impl Data {
@@ -96,6 +118,17 @@ impl Data {
             ltdl: DMatrix::zeros(nv, nv),
             tmp_nv: DVector::zeros(nv),
             jframe: Matrix6xX::zeros(nv),
+            ov: vec![Motion::zero(); nj],
+            oa_gf: vec![Motion::zero(); nj],
+            oecrb: vec![Matrix6::zeros(); nj],
+            of: vec![Force::zero(); nj],
+            ys: Matrix6xX::zeros(nv),
+            es: Matrix6xX::zeros(nv),
+            dtau_dq: DMatrix::zeros(nv, nv),
+            dtau_dv: DMatrix::zeros(nv, nv),
+            ddq_dq: DMatrix::zeros(nv, nv),
+            ddq_dv: DMatrix::zeros(nv, nv),
+            minv: DMatrix::zeros(nv, nv),
         }
     }
 }

@@ -109,6 +109,8 @@ pub struct Model {
     pub parents_v: Vec<usize>,
     /// For each joint, the joints on its path from the root, itself included, root first.
     pub supports: Vec<Vec<usize>>,
+    /// For each velocity coordinate, the coordinates on its path from the root, itself included, root first.
+    pub supports_v: Vec<Vec<usize>>,
     /// For each joint, one past the last joint of its subtree (joints are in depth-first order).
     pub subtree_end: Vec<usize>,
     /// Joint owning each velocity coordinate.
@@ -144,7 +146,10 @@ impl Model {
 
     /// Index of the frame called `name`, or an error naming it.
     pub fn get_frame_id(&self, name: &str) -> Result<usize, ModelError> {
-        self.frame_id(name).ok_or_else(|| ModelError::UnknownFrame { model: self.name.clone(), name: name.into() })
+        self.frame_id(name).ok_or_else(|| ModelError::UnknownFrame {
+            model: self.name.clone(),
+            name: name.into(),
+        })
     }
 
     /// Index of the joint called `name`.
@@ -154,7 +159,10 @@ impl Model {
 
     /// Index of the joint called `name`, or an error naming it.
     pub fn get_joint_id(&self, name: &str) -> Result<usize, ModelError> {
-        self.joint_id(name).ok_or_else(|| ModelError::UnknownJoint { model: self.name.clone(), name: name.into() })
+        self.joint_id(name).ok_or_else(|| ModelError::UnknownJoint {
+            model: self.name.clone(),
+            name: name.into(),
+        })
     }
 
     /// Total mass.
@@ -169,7 +177,11 @@ impl Model {
 
     /// Number of actuated coordinates (all but a free-flyer root).
     pub fn nu(&self) -> usize {
-        if self.has_free_flyer() { self.nv - 6 } else { self.nv }
+        if self.has_free_flyer() {
+            self.nv - 6
+        } else {
+            self.nv
+        }
     }
 
     /// Builds a model from its parts, computing the derived index tables. Joints must be given in depth-first
@@ -217,6 +229,16 @@ impl Model {
             s.push(j);
             supports[j] = s;
         }
+        let mut supports_v: Vec<Vec<usize>> = vec![Vec::new(); nv];
+        for d in 0..nv {
+            let mut s = if parents_v[d] == usize::MAX {
+                Vec::new()
+            } else {
+                supports_v[parents_v[d]].clone()
+            };
+            s.push(d);
+            supports_v[d] = s;
+        }
         let mut subtree_end = vec![njoints; njoints];
         for j in (1..njoints).rev() {
             let mut end = j + 1;
@@ -245,6 +267,7 @@ impl Model {
             effort_limit: limits.effort,
             parents_v,
             supports,
+            supports_v,
             subtree_end,
             joint_of_v,
         }

@@ -44,21 +44,29 @@ impl Model {
     /// Reads a URDF file and builds the model with a free-flyer root.
     pub fn from_urdf_file(path: &Path) -> Result<Model, UrdfError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| UrdfError::Io { file: file.clone(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| UrdfError::Io {
+            file: file.clone(),
+            source,
+        })?;
         Model::from_urdf_str(&text, &file)
     }
 
     /// Builds the model from URDF text; `file` names the source in error messages.
     pub fn from_urdf_str(text: &str, file: &str) -> Result<Model, UrdfError> {
-        let robot = urdf_rs::read_from_string(text)
-            .map_err(|e| UrdfError::Parse { file: file.into(), message: e.to_string() })?;
+        let robot = urdf_rs::read_from_string(text).map_err(|e| UrdfError::Parse {
+            file: file.into(),
+            message: e.to_string(),
+        })?;
         build(&robot, file)
     }
 }
 
 fn pose(p: &urdf_rs::Pose) -> SE3 {
     let (r, pi, y) = (p.rpy[0], p.rpy[1], p.rpy[2]);
-    SE3::new(rpy_to_matrix(r, pi, y), Vector3::new(p.xyz[0], p.xyz[1], p.xyz[2]))
+    SE3::new(
+        rpy_to_matrix(r, pi, y),
+        Vector3::new(p.xyz[0], p.xyz[1], p.xyz[2]),
+    )
 }
 
 /// URDF's fixed-axis roll-pitch-yaw: `R = Rz(yaw)·Ry(pitch)·Rx(roll)`.
@@ -85,7 +93,11 @@ fn all_finite(v: &[f64]) -> bool {
 
 fn link_inertia(link: &urdf_rs::Link, file: &str) -> Result<Inertia, UrdfError> {
     let inl = &link.inertial;
-    let bad = |message: String| UrdfError::Invalid { file: file.into(), element: format!("link \"{}\"", link.name), message };
+    let bad = |message: String| UrdfError::Invalid {
+        file: file.into(),
+        element: format!("link \"{}\"", link.name),
+        message,
+    };
     let m = inl.mass.value;
     let i = &inl.inertia;
     let vals = [m, i.ixx, i.ixy, i.ixz, i.iyy, i.iyz, i.izz];
@@ -95,7 +107,9 @@ fn link_inertia(link: &urdf_rs::Link, file: &str) -> Result<Inertia, UrdfError> 
     if m < 0.0 {
         return Err(bad(format!("negative mass {m}")));
     }
-    let tensor = Matrix3::new(i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz);
+    let tensor = Matrix3::new(
+        i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz,
+    );
     let eig = tensor.symmetric_eigen().eigenvalues;
     let scale = tensor.amax().max(1e-300);
     if eig.min() < -1e-9 * scale {
@@ -105,15 +119,26 @@ fn link_inertia(link: &urdf_rs::Link, file: &str) -> Result<Inertia, UrdfError> 
         )));
     }
     let o = pose(&inl.origin);
-    Ok(Inertia::new(m, o.translation, o.rotation * tensor * o.rotation.transpose()))
+    Ok(Inertia::new(
+        m,
+        o.translation,
+        o.rotation * tensor * o.rotation.transpose(),
+    ))
 }
 
 fn build(robot: &urdf_rs::Robot, file: &str) -> Result<Model, UrdfError> {
-    let invalid = |element: String, message: String| UrdfError::Invalid { file: file.into(), element, message };
+    let invalid = |element: String, message: String| UrdfError::Invalid {
+        file: file.into(),
+        element,
+        message,
+    };
     let mut link_index: HashMap<&str, usize> = HashMap::new();
     for (k, l) in robot.links.iter().enumerate() {
         if link_index.insert(l.name.as_str(), k).is_some() {
-            return Err(invalid(format!("link \"{}\"", l.name), "duplicate link name".into()));
+            return Err(invalid(
+                format!("link \"{}\"", l.name),
+                "duplicate link name".into(),
+            ));
         }
     }
     if robot.links.is_empty() {
@@ -128,25 +153,45 @@ fn build(robot: &urdf_rs::Robot, file: &str) -> Result<Model, UrdfError> {
         if seen_joint.insert(j.name.as_str(), ()).is_some() {
             return Err(invalid(el, "duplicate joint name".into()));
         }
-        let p = *link_index
-            .get(j.parent.link.as_str())
-            .ok_or_else(|| invalid(el.clone(), format!("parent link \"{}\" does not exist", j.parent.link)))?;
-        let c = *link_index
-            .get(j.child.link.as_str())
-            .ok_or_else(|| invalid(el.clone(), format!("child link \"{}\" does not exist", j.child.link)))?;
+        let p = *link_index.get(j.parent.link.as_str()).ok_or_else(|| {
+            invalid(
+                el.clone(),
+                format!("parent link \"{}\" does not exist", j.parent.link),
+            )
+        })?;
+        let c = *link_index.get(j.child.link.as_str()).ok_or_else(|| {
+            invalid(
+                el.clone(),
+                format!("child link \"{}\" does not exist", j.child.link),
+            )
+        })?;
         if has_parent[c] {
-            return Err(invalid(el, format!("link \"{}\" has two parent joints", j.child.link)));
+            return Err(invalid(
+                el,
+                format!("link \"{}\" has two parent joints", j.child.link),
+            ));
         }
         has_parent[c] = true;
         children[p].push(k);
     }
     for ch in children.iter_mut() {
-        ch.sort_by(|&a, &b| robot.joints[a].name.as_bytes().cmp(robot.joints[b].name.as_bytes()));
+        ch.sort_by(|&a, &b| {
+            robot.joints[a]
+                .name
+                .as_bytes()
+                .cmp(robot.joints[b].name.as_bytes())
+        });
     }
     let roots: Vec<usize> = (0..robot.links.len()).filter(|&k| !has_parent[k]).collect();
     if roots.len() != 1 {
-        let names: Vec<&str> = roots.iter().map(|&k| robot.links[k].name.as_str()).collect();
-        return Err(invalid("robot".into(), format!("expected exactly one root link, found {names:?}")));
+        let names: Vec<&str> = roots
+            .iter()
+            .map(|&k| robot.links[k].name.as_str())
+            .collect();
+        return Err(invalid(
+            "robot".into(),
+            format!("expected exactly one root link, found {names:?}"),
+        ));
     }
     let root = roots[0];
 
@@ -156,7 +201,12 @@ fn build(robot: &urdf_rs::Robot, file: &str) -> Result<Model, UrdfError> {
         placements: vec![SE3::identity()],
         kinds: vec![JointKind::FreeFlyer],
         inertias: vec![Inertia::zero()],
-        frames: vec![Frame { name: "universe".into(), parent: 0, placement: SE3::identity(), kind: FrameKind::Joint }],
+        frames: vec![Frame {
+            name: "universe".into(),
+            parent: 0,
+            placement: SE3::identity(),
+            kind: FrameKind::Joint,
+        }],
         lower: vec![],
         upper: vec![],
         velocity: vec![],
@@ -168,9 +218,18 @@ fn build(robot: &urdf_rs::Robot, file: &str) -> Result<Model, UrdfError> {
     b.placements.push(SE3::identity());
     b.kinds.push(JointKind::FreeFlyer);
     b.inertias.push(Inertia::zero());
-    b.frames.push(Frame { name: "root_joint".into(), parent: 1, placement: SE3::identity(), kind: FrameKind::Joint });
+    b.frames.push(Frame {
+        name: "root_joint".into(),
+        parent: 1,
+        placement: SE3::identity(),
+        kind: FrameKind::Joint,
+    });
     for k in 0..7 {
-        let (lo, hi) = if k < 3 { (f64::NEG_INFINITY, f64::INFINITY) } else { (-1.0, 1.0) };
+        let (lo, hi) = if k < 3 {
+            (f64::NEG_INFINITY, f64::INFINITY)
+        } else {
+            (-1.0, 1.0)
+        };
         b.lower.push(lo);
         b.upper.push(hi);
     }
@@ -180,9 +239,21 @@ fn build(robot: &urdf_rs::Robot, file: &str) -> Result<Model, UrdfError> {
     }
     // Depth-first walk with an explicit stack: (link, joint it hangs from, placement of the link in that joint).
     let mut visited = vec![false; robot.links.len()];
-    visit(robot, file, &children, &mut visited, &mut b, root, 1, SE3::identity())?;
+    visit(
+        robot,
+        file,
+        &children,
+        &mut visited,
+        &mut b,
+        root,
+        1,
+        SE3::identity(),
+    )?;
     if let Some(k) = visited.iter().position(|v| !v) {
-        return Err(invalid(format!("link \"{}\"", robot.links[k].name), "not connected to the root".into()));
+        return Err(invalid(
+            format!("link \"{}\"", robot.links[k].name),
+            "not connected to the root".into(),
+        ));
     }
     let limits = JointLimits {
         lower: DVector::from_vec(b.lower),
@@ -190,7 +261,16 @@ fn build(robot: &urdf_rs::Robot, file: &str) -> Result<Model, UrdfError> {
         velocity: DVector::from_vec(b.velocity),
         effort: DVector::from_vec(b.effort),
     };
-    Ok(Model::assemble(robot.name.clone(), b.names, b.parents, b.placements, b.kinds, b.inertias, b.frames, limits))
+    Ok(Model::assemble(
+        robot.name.clone(),
+        b.names,
+        b.parents,
+        b.placements,
+        b.kinds,
+        b.inertias,
+        b.frames,
+        limits,
+    ))
 }
 
 struct Builder {
@@ -216,13 +296,25 @@ fn visit(
     joint: usize,
     placement: SE3,
 ) -> Result<(), UrdfError> {
-    let invalid = |element: String, message: String| UrdfError::Invalid { file: file.into(), element, message };
+    let invalid = |element: String, message: String| UrdfError::Invalid {
+        file: file.into(),
+        element,
+        message,
+    };
     let l = &robot.links[link];
     if visited[link] {
-        return Err(invalid(format!("link \"{}\"", l.name), "kinematic loop".into()));
+        return Err(invalid(
+            format!("link \"{}\"", l.name),
+            "kinematic loop".into(),
+        ));
     }
     visited[link] = true;
-    b.frames.push(Frame { name: l.name.clone(), parent: joint, placement, kind: FrameKind::Body });
+    b.frames.push(Frame {
+        name: l.name.clone(),
+        parent: joint,
+        placement,
+        kind: FrameKind::Body,
+    });
     let inertia = link_inertia(l, file)?.transformed(&placement);
     b.inertias[joint] = b.inertias[joint].add(&inertia);
     for &jk in &children[link] {
@@ -232,17 +324,33 @@ fn visit(
             return Err(invalid(el, "origin has a non-finite value".into()));
         }
         let origin = placement.compose(&pose(&j.origin));
-        let child = *robot.links.iter().position(|x| x.name == j.child.link).as_ref().expect("checked above");
+        let child = *robot
+            .links
+            .iter()
+            .position(|x| x.name == j.child.link)
+            .as_ref()
+            .expect("checked above");
         match j.joint_type {
             urdf_rs::JointType::Fixed => {
-                b.frames.push(Frame { name: j.name.clone(), parent: joint, placement: origin, kind: FrameKind::FixedJoint });
+                b.frames.push(Frame {
+                    name: j.name.clone(),
+                    parent: joint,
+                    placement: origin,
+                    kind: FrameKind::FixedJoint,
+                });
                 visit(robot, file, children, visited, b, child, joint, origin)?;
             }
             urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
                 let a = Vector3::new(j.axis.xyz[0], j.axis.xyz[1], j.axis.xyz[2]);
                 let n = a.norm();
                 if !n.is_finite() || (n - 1.0).abs() > 1e-6 {
-                    return Err(invalid(el, format!("axis ({}, {}, {}) is not a unit vector (norm {n})", a.x, a.y, a.z)));
+                    return Err(invalid(
+                        el,
+                        format!(
+                            "axis ({}, {}, {}) is not a unit vector (norm {n})",
+                            a.x, a.y, a.z
+                        ),
+                    ));
                 }
                 let lim = &j.limit;
                 let (lo, hi) = if matches!(j.joint_type, urdf_rs::JointType::Continuous) {
@@ -254,7 +362,13 @@ fn visit(
                     return Err(invalid(el, format!("limit lower {lo} exceeds upper {hi}")));
                 }
                 if !(lim.effort >= 0.0) || !(lim.velocity >= 0.0) {
-                    return Err(invalid(el, format!("negative effort {} or velocity {} limit", lim.effort, lim.velocity)));
+                    return Err(invalid(
+                        el,
+                        format!(
+                            "negative effort {} or velocity {} limit",
+                            lim.effort, lim.velocity
+                        ),
+                    ));
                 }
                 let id = b.names.len();
                 b.names.push(j.name.clone());
@@ -262,15 +376,32 @@ fn visit(
                 b.placements.push(origin);
                 b.kinds.push(JointKind::Revolute { axis: a / n });
                 b.inertias.push(Inertia::zero());
-                b.frames.push(Frame { name: j.name.clone(), parent: id, placement: SE3::identity(), kind: FrameKind::Joint });
+                b.frames.push(Frame {
+                    name: j.name.clone(),
+                    parent: id,
+                    placement: SE3::identity(),
+                    kind: FrameKind::Joint,
+                });
                 b.lower.push(lo);
                 b.upper.push(hi);
                 b.velocity.push(lim.velocity);
                 b.effort.push(lim.effort);
-                visit(robot, file, children, visited, b, child, id, SE3::identity())?;
+                visit(
+                    robot,
+                    file,
+                    children,
+                    visited,
+                    b,
+                    child,
+                    id,
+                    SE3::identity(),
+                )?;
             }
             ref other => {
-                return Err(invalid(el, format!("unsupported joint type {other:?} (only revolute, continuous, fixed)")));
+                return Err(invalid(
+                    el,
+                    format!("unsupported joint type {other:?} (only revolute, continuous, fixed)"),
+                ));
             }
         }
     }
@@ -297,7 +428,20 @@ mod tests {
         assert_eq!(m.names, ["universe", "root_joint", "aa", "zz"]);
         assert_eq!((m.nq, m.nv), (9, 8));
         let names: Vec<&str> = m.frames.iter().map(|f| f.name.as_str()).collect();
-        assert_eq!(names, ["universe", "root_joint", "base", "aa", "c2", "zz", "c1", "tipj", "tip"]);
+        assert_eq!(
+            names,
+            [
+                "universe",
+                "root_joint",
+                "base",
+                "aa",
+                "c2",
+                "zz",
+                "c1",
+                "tipj",
+                "tip"
+            ]
+        );
         // The tip's mass is merged into joint zz's body, its CoM shifted up by 0.3 × 0.5 / 1.5.
         let zz = m.joint_id("zz").unwrap();
         assert!((m.inertias[zz].mass - 1.5).abs() < 1e-15);
@@ -310,15 +454,32 @@ mod tests {
     #[test]
     fn bad_inputs_are_named() {
         let cases = [
-            (TWO_ARMS.replace("<mass value=\"2\"/>", "<mass value=\"-2\"/>"), "negative mass"),
-            (TWO_ARMS.replace("<axis xyz=\"0 0 1\"/>", "<axis xyz=\"0 0 2\"/>"), "not a unit vector"),
-            (TWO_ARMS.replace("<parent link=\"c1\"/>", "<parent link=\"nope\"/>"), "parent link \"nope\" does not exist"),
-            (TWO_ARMS.replace("ixx=\"1\"", "ixx=\"-5\""), "positive semi-definite"),
+            (
+                TWO_ARMS.replace("<mass value=\"2\"/>", "<mass value=\"-2\"/>"),
+                "negative mass",
+            ),
+            (
+                TWO_ARMS.replace("<axis xyz=\"0 0 1\"/>", "<axis xyz=\"0 0 2\"/>"),
+                "not a unit vector",
+            ),
+            (
+                TWO_ARMS.replace("<parent link=\"c1\"/>", "<parent link=\"nope\"/>"),
+                "parent link \"nope\" does not exist",
+            ),
+            (
+                TWO_ARMS.replace("ixx=\"1\"", "ixx=\"-5\""),
+                "positive semi-definite",
+            ),
             (TWO_ARMS.replace("</robot>", ""), "not a valid URDF"),
-            (TWO_ARMS.replace("type=\"fixed\"", "type=\"prismatic\""), "unsupported joint type"),
+            (
+                TWO_ARMS.replace("type=\"fixed\"", "type=\"prismatic\""),
+                "unsupported joint type",
+            ),
         ];
         for (text, needle) in cases {
-            let e = Model::from_urdf_str(&text, "bad.urdf").unwrap_err().to_string();
+            let e = Model::from_urdf_str(&text, "bad.urdf")
+                .unwrap_err()
+                .to_string();
             assert!(e.contains(needle) && e.starts_with("bad.urdf"), "{e}");
         }
     }

@@ -16,7 +16,11 @@ pub fn rng(seed: u64) -> ChaCha8Rng {
 
 fn unit(r: &mut impl Rng) -> [f64; 3] {
     loop {
-        let v = [r.gen_range(-1.0..1.0), r.gen_range(-1.0..1.0), r.gen_range(-1.0f64..1.0)];
+        let v = [
+            r.gen_range(-1.0..1.0),
+            r.gen_range(-1.0..1.0),
+            r.gen_range(-1.0f64..1.0),
+        ];
         let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
         if n > 0.2 {
             return [v[0] / n, v[1] / n, v[2] / n];
@@ -32,10 +36,26 @@ pub fn random_tree_urdf(n: usize, seed: u64) -> String {
     let inertial = |r: &mut ChaCha8Rng, s: &mut String| {
         let m: f64 = r.gen_range(0.2..5.0);
         // A random SPD tensor: diag + small products keeping it diagonally dominant.
-        let d = [r.gen_range(0.01..0.3), r.gen_range(0.01..0.3), r.gen_range(0.01..0.3f64)];
-        let p = [r.gen_range(-0.004..0.004), r.gen_range(-0.004..0.004), r.gen_range(-0.004..0.004f64)];
-        let c = [r.gen_range(-0.1..0.1), r.gen_range(-0.1..0.1), r.gen_range(-0.1..0.1f64)];
-        let rpy = [r.gen_range(-1.0..1.0), r.gen_range(-1.0..1.0), r.gen_range(-1.0..1.0f64)];
+        let d = [
+            r.gen_range(0.01..0.3),
+            r.gen_range(0.01..0.3),
+            r.gen_range(0.01..0.3f64),
+        ];
+        let p = [
+            r.gen_range(-0.004..0.004),
+            r.gen_range(-0.004..0.004),
+            r.gen_range(-0.004..0.004f64),
+        ];
+        let c = [
+            r.gen_range(-0.1..0.1),
+            r.gen_range(-0.1..0.1),
+            r.gen_range(-0.1..0.1f64),
+        ];
+        let rpy = [
+            r.gen_range(-1.0..1.0),
+            r.gen_range(-1.0..1.0),
+            r.gen_range(-1.0..1.0f64),
+        ];
         writeln!(
             s,
             "<inertial><origin xyz=\"{} {} {}\" rpy=\"{} {} {}\"/><mass value=\"{m}\"/><inertia ixx=\"{}\" ixy=\"{}\" ixz=\"{}\" iyy=\"{}\" iyz=\"{}\" izz=\"{}\"/></inertial>",
@@ -48,7 +68,13 @@ pub fn random_tree_urdf(n: usize, seed: u64) -> String {
     s.push_str("</link>\n");
     for k in 1..=n {
         // Massless links always carry a child (a leaf joint without inertia would make M singular).
-        let parent = if k == 1 { 0 } else if (k - 1) % 4 == 2 { k - 1 } else { r.gen_range(0..k) };
+        let parent = if k == 1 {
+            0
+        } else if (k - 1) % 4 == 2 {
+            k - 1
+        } else {
+            r.gen_range(0..k)
+        };
         let massless = k % 4 == 2 && k < n;
         write!(s, "<link name=\"l{k}\">").unwrap();
         if !massless {
@@ -56,8 +82,16 @@ pub fn random_tree_urdf(n: usize, seed: u64) -> String {
         }
         s.push_str("</link>\n");
         let a = unit(&mut r);
-        let xyz = [r.gen_range(-0.3..0.3), r.gen_range(-0.3..0.3), r.gen_range(-0.3..0.3f64)];
-        let rpy = [r.gen_range(-1.5..1.5), r.gen_range(-1.5..1.5), r.gen_range(-1.5..1.5f64)];
+        let xyz = [
+            r.gen_range(-0.3..0.3),
+            r.gen_range(-0.3..0.3),
+            r.gen_range(-0.3..0.3f64),
+        ];
+        let rpy = [
+            r.gen_range(-1.5..1.5),
+            r.gen_range(-1.5..1.5),
+            r.gen_range(-1.5..1.5f64),
+        ];
         writeln!(
             s,
             "<joint name=\"j{k:02}\" type=\"revolute\"><parent link=\"l{parent}\"/><child link=\"l{k}\"/><origin xyz=\"{} {} {}\" rpy=\"{} {} {}\"/><axis xyz=\"{} {} {}\"/><limit lower=\"-2\" upper=\"2\" effort=\"100\" velocity=\"10\"/></joint>",
@@ -83,7 +117,10 @@ pub fn random_model(n: usize, seed: u64) -> Model {
 }
 
 /// A random state `(q, v, a, tau)` with standard-normal-ish velocities.
-pub fn random_state(model: &Model, r: &mut ChaCha8Rng) -> (DVector<f64>, DVector<f64>, DVector<f64>, DVector<f64>) {
+pub fn random_state(
+    model: &Model,
+    r: &mut ChaCha8Rng,
+) -> (DVector<f64>, DVector<f64>, DVector<f64>, DVector<f64>) {
     let q = configuration::random(model, r);
     let mut rv = || DVector::from_fn(model.nv, |_, _| r.gen_range(-1.0..1.0));
     let v = rv();
@@ -96,5 +133,8 @@ pub fn random_state(model: &Model, r: &mut ChaCha8Rng) -> (DVector<f64>, DVector
 pub fn rel_err(a: &[f64], b: &[f64]) -> f64 {
     assert_eq!(a.len(), b.len());
     let scale = b.iter().fold(1.0f64, |m, x| m.max(x.abs()));
-    a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs())) / scale
+    a.iter()
+        .zip(b)
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
+        / scale
 }
