@@ -155,17 +155,7 @@ mod tests {
     fn samples() -> Vec<[f64; 3]> {
         let mut v = Vec::new();
         let h = std::f64::consts::FRAC_PI_2;
-        let vals = [
-            -3.0,
-            -h,
-            -1.2,
-            -0.3,
-            0.0,
-            0.4,
-            1.1,
-            h,
-            2.9,
-        ];
+        let vals = [-3.0, -h, -1.2, -0.3, 0.0, 0.4, 1.1, h, 2.9];
         for &a in &vals {
             for &b in &vals {
                 for &c in &vals {
