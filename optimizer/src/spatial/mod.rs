@@ -29,13 +29,19 @@ impl SE3 {
     /// The identity transform.
     #[inline]
     pub fn identity() -> Self {
-        Self { rotation: Matrix3::identity(), translation: Vector3::zeros() }
+        Self {
+            rotation: Matrix3::identity(),
+            translation: Vector3::zeros(),
+        }
     }
 
     /// A transform from its rotation and translation.
     #[inline]
     pub fn new(rotation: Matrix3<f64>, translation: Vector3<f64>) -> Self {
-        Self { rotation, translation }
+        Self {
+            rotation,
+            translation,
+        }
     }
 
     /// Composition `self * other` (`aMb * bMc = aMc`).
@@ -51,14 +57,20 @@ impl SE3 {
     #[inline]
     pub fn inv_compose(&self, other: &SE3) -> SE3 {
         let rt = self.rotation.transpose();
-        SE3 { rotation: rt * other.rotation, translation: rt * (other.translation - self.translation) }
+        SE3 {
+            rotation: rt * other.rotation,
+            translation: rt * (other.translation - self.translation),
+        }
     }
 
     /// The inverse transform.
     #[inline]
     pub fn inverse(&self) -> SE3 {
         let rt = self.rotation.transpose();
-        SE3 { rotation: rt, translation: -(rt * self.translation) }
+        SE3 {
+            rotation: rt,
+            translation: -(rt * self.translation),
+        }
     }
 
     /// Maps a point of frame b to frame a.
@@ -77,28 +89,40 @@ impl SE3 {
     #[inline]
     pub fn act_motion(&self, m: &Motion) -> Motion {
         let w = self.rotation * m.angular;
-        Motion { linear: self.rotation * m.linear + self.translation.cross(&w), angular: w }
+        Motion {
+            linear: self.rotation * m.linear + self.translation.cross(&w),
+            angular: w,
+        }
     }
 
     /// Motion expressed in a → the same motion expressed in b.
     #[inline]
     pub fn act_inv_motion(&self, m: &Motion) -> Motion {
         let rt = self.rotation.transpose();
-        Motion { linear: rt * (m.linear - self.translation.cross(&m.angular)), angular: rt * m.angular }
+        Motion {
+            linear: rt * (m.linear - self.translation.cross(&m.angular)),
+            angular: rt * m.angular,
+        }
     }
 
     /// Force expressed in b → the same force expressed in a.
     #[inline]
     pub fn act_force(&self, f: &Force) -> Force {
         let lin = self.rotation * f.linear;
-        Force { linear: lin, angular: self.rotation * f.angular + self.translation.cross(&lin) }
+        Force {
+            linear: lin,
+            angular: self.rotation * f.angular + self.translation.cross(&lin),
+        }
     }
 
     /// Force expressed in a → the same force expressed in b.
     #[inline]
     pub fn act_inv_force(&self, f: &Force) -> Force {
         let rt = self.rotation.transpose();
-        Force { linear: rt * f.linear, angular: rt * (f.angular - self.translation.cross(&f.linear)) }
+        Force {
+            linear: rt * f.linear,
+            angular: rt * (f.angular - self.translation.cross(&f.linear)),
+        }
     }
 
     /// The 6×6 action matrix on motions `[R, [t]ₓR; 0, R]` (for `[v; ω]` ordering).
@@ -107,7 +131,8 @@ impl SE3 {
         let r = self.rotation;
         a.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
         a.fixed_view_mut::<3, 3>(3, 3).copy_from(&r);
-        a.fixed_view_mut::<3, 3>(0, 3).copy_from(&(skew(&self.translation) * r));
+        a.fixed_view_mut::<3, 3>(0, 3)
+            .copy_from(&(skew(&self.translation) * r));
         a
     }
 
@@ -118,19 +143,30 @@ impl SE3 {
 
     /// Transform from a translation alone.
     pub fn from_translation(t: Vector3<f64>) -> Self {
-        Self { rotation: Matrix3::identity(), translation: t }
+        Self {
+            rotation: Matrix3::identity(),
+            translation: t,
+        }
     }
 
     /// A random transform (uniform rotation, translation in [-1, 1]³), for tests.
     pub fn random<R: rand::Rng>(rng: &mut R) -> Self {
         let q = random_unit_quaternion(rng);
-        let t = Vector3::new(rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0));
-        Self { rotation: *q.to_rotation_matrix().matrix(), translation: t }
+        let t = Vector3::new(
+            rng.gen_range(-1.0..1.0),
+            rng.gen_range(-1.0..1.0),
+            rng.gen_range(-1.0..1.0),
+        );
+        Self {
+            rotation: *q.to_rotation_matrix().matrix(),
+            translation: t,
+        }
     }
 
     /// Whether two transforms agree to `tol` entry-wise.
     pub fn is_approx(&self, other: &SE3, tol: f64) -> bool {
-        (self.rotation - other.rotation).amax() <= tol && (self.translation - other.translation).amax() <= tol
+        (self.rotation - other.rotation).amax() <= tol
+            && (self.translation - other.translation).amax() <= tol
     }
 }
 
@@ -148,7 +184,12 @@ pub fn random_unit_quaternion<R: rand::Rng>(rng: &mut R) -> UnitQuaternion<f64> 
     let u3: f64 = rng.gen_range(0.0..std::f64::consts::TAU);
     let a = (1.0 - u1).sqrt();
     let b = u1.sqrt();
-    UnitQuaternion::from_quaternion(Quaternion::new(a * u2.sin(), a * u2.cos(), b * u3.sin(), b * u3.cos()))
+    UnitQuaternion::from_quaternion(Quaternion::new(
+        a * u2.sin(),
+        a * u2.cos(),
+        b * u3.sin(),
+        b * u3.cos(),
+    ))
 }
 
 /// A spatial motion (twist or spatial acceleration) `[v; ω]`.
@@ -164,7 +205,10 @@ impl Motion {
     /// The zero motion.
     #[inline]
     pub fn zero() -> Self {
-        Self { linear: Vector3::zeros(), angular: Vector3::zeros() }
+        Self {
+            linear: Vector3::zeros(),
+            angular: Vector3::zeros(),
+        }
     }
 
     /// From linear and angular parts.
@@ -176,13 +220,23 @@ impl Motion {
     /// From a 6-vector `[v; ω]`.
     #[inline]
     pub fn from_vector(v: &Vector6<f64>) -> Self {
-        Self { linear: Vector3::new(v[0], v[1], v[2]), angular: Vector3::new(v[3], v[4], v[5]) }
+        Self {
+            linear: Vector3::new(v[0], v[1], v[2]),
+            angular: Vector3::new(v[3], v[4], v[5]),
+        }
     }
 
     /// As a 6-vector `[v; ω]`.
     #[inline]
     pub fn to_vector(&self) -> Vector6<f64> {
-        Vector6::new(self.linear.x, self.linear.y, self.linear.z, self.angular.x, self.angular.y, self.angular.z)
+        Vector6::new(
+            self.linear.x,
+            self.linear.y,
+            self.linear.z,
+            self.angular.x,
+            self.angular.y,
+            self.angular.z,
+        )
     }
 
     /// Motion cross product `self × m` (Featherstone's `crm`).
@@ -206,7 +260,10 @@ impl Motion {
     /// Scaled copy.
     #[inline]
     pub fn scale(&self, s: f64) -> Motion {
-        Motion { linear: self.linear * s, angular: self.angular * s }
+        Motion {
+            linear: self.linear * s,
+            angular: self.angular * s,
+        }
     }
 }
 
@@ -214,7 +271,10 @@ impl std::ops::Add for Motion {
     type Output = Motion;
     #[inline]
     fn add(self, rhs: Motion) -> Motion {
-        Motion { linear: self.linear + rhs.linear, angular: self.angular + rhs.angular }
+        Motion {
+            linear: self.linear + rhs.linear,
+            angular: self.angular + rhs.angular,
+        }
     }
 }
 
@@ -222,7 +282,10 @@ impl std::ops::Sub for Motion {
     type Output = Motion;
     #[inline]
     fn sub(self, rhs: Motion) -> Motion {
-        Motion { linear: self.linear - rhs.linear, angular: self.angular - rhs.angular }
+        Motion {
+            linear: self.linear - rhs.linear,
+            angular: self.angular - rhs.angular,
+        }
     }
 }
 
@@ -247,13 +310,23 @@ impl Force {
     /// The zero force.
     #[inline]
     pub fn zero() -> Self {
-        Self { linear: Vector3::zeros(), angular: Vector3::zeros() }
+        Self {
+            linear: Vector3::zeros(),
+            angular: Vector3::zeros(),
+        }
     }
 
     /// As a 6-vector `[f; n]`.
     #[inline]
     pub fn to_vector(&self) -> Vector6<f64> {
-        Vector6::new(self.linear.x, self.linear.y, self.linear.z, self.angular.x, self.angular.y, self.angular.z)
+        Vector6::new(
+            self.linear.x,
+            self.linear.y,
+            self.linear.z,
+            self.angular.x,
+            self.angular.y,
+            self.angular.z,
+        )
     }
 
     /// Power `fᵀ m` of this force on a motion.
@@ -267,7 +340,10 @@ impl std::ops::Add for Force {
     type Output = Force;
     #[inline]
     fn add(self, rhs: Force) -> Force {
-        Force { linear: self.linear + rhs.linear, angular: self.angular + rhs.angular }
+        Force {
+            linear: self.linear + rhs.linear,
+            angular: self.angular + rhs.angular,
+        }
     }
 }
 
@@ -299,12 +375,20 @@ impl Default for Inertia {
 impl Inertia {
     /// The zero inertia (a massless body).
     pub fn zero() -> Self {
-        Self { mass: 0.0, lever: Vector3::zeros(), inertia: Matrix3::zeros() }
+        Self {
+            mass: 0.0,
+            lever: Vector3::zeros(),
+            inertia: Matrix3::zeros(),
+        }
     }
 
     /// From mass, CoM and inertia about the CoM.
     pub fn new(mass: f64, lever: Vector3<f64>, inertia: Matrix3<f64>) -> Self {
-        Self { mass, lever, inertia }
+        Self {
+            mass,
+            lever,
+            inertia,
+        }
     }
 
     /// `I·m`: the momentum of a body moving with motion `m`.
@@ -314,20 +398,31 @@ impl Inertia {
         let vc = m.linear - self.lever.cross(&m.angular);
         let f = vc * self.mass;
         let n = self.inertia * m.angular + self.lever.cross(&f);
-        Force { linear: f, angular: n }
+        Force {
+            linear: f,
+            angular: n,
+        }
     }
 
     /// The same body seen from frame a, given `aMb` where `self` is expressed in b.
     pub fn transformed(&self, a_m_b: &SE3) -> Inertia {
         let r = a_m_b.rotation;
-        Inertia { mass: self.mass, lever: a_m_b.act_point(&self.lever), inertia: r * self.inertia * r.transpose() }
+        Inertia {
+            mass: self.mass,
+            lever: a_m_b.act_point(&self.lever),
+            inertia: r * self.inertia * r.transpose(),
+        }
     }
 
     /// The union of two bodies expressed in the same frame.
     pub fn add(&self, other: &Inertia) -> Inertia {
         let m = self.mass + other.mass;
         if m <= 0.0 {
-            return Inertia { mass: 0.0, lever: Vector3::zeros(), inertia: self.inertia + other.inertia };
+            return Inertia {
+                mass: 0.0,
+                lever: Vector3::zeros(),
+                inertia: self.inertia + other.inertia,
+            };
         }
         let c = (self.lever * self.mass + other.lever * other.mass) / m;
         let d1 = self.lever - c;
@@ -335,7 +430,11 @@ impl Inertia {
         let s1 = skew(&d1);
         let s2 = skew(&d2);
         let i = self.inertia + other.inertia - s1 * s1 * self.mass - s2 * s2 * other.mass;
-        Inertia { mass: m, lever: c, inertia: i }
+        Inertia {
+            mass: m,
+            lever: c,
+            inertia: i,
+        }
     }
 
     /// The 6×6 spatial inertia matrix for `[v; ω]` ordering.
@@ -343,10 +442,12 @@ impl Inertia {
         let mut out = Matrix6::zeros();
         let m = self.mass;
         let c = skew(&self.lever);
-        out.fixed_view_mut::<3, 3>(0, 0).copy_from(&(Matrix3::identity() * m));
+        out.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(Matrix3::identity() * m));
         out.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-c * m));
         out.fixed_view_mut::<3, 3>(3, 0).copy_from(&(c * m));
-        out.fixed_view_mut::<3, 3>(3, 3).copy_from(&(self.inertia - c * c * m));
+        out.fixed_view_mut::<3, 3>(3, 3)
+            .copy_from(&(self.inertia - c * c * m));
         out
     }
 }
@@ -356,7 +457,10 @@ pub fn exp3(w: &Vector3<f64>) -> Matrix3<f64> {
     let t2 = w.norm_squared();
     let t = t2.sqrt();
     let (a, b) = if t < 1e-4 {
-        (1.0 - t2 / 6.0 + t2 * t2 / 120.0, 0.5 - t2 / 24.0 + t2 * t2 / 720.0)
+        (
+            1.0 - t2 / 6.0 + t2 * t2 / 120.0,
+            0.5 - t2 / 24.0 + t2 * t2 / 720.0,
+        )
     } else {
         (t.sin() / t, (1.0 - t.cos()) / t2)
     };
@@ -369,7 +473,11 @@ pub fn log3(r: &Matrix3<f64>) -> Vector3<f64> {
     let tr = r.trace();
     let cos_t = ((tr - 1.0) * 0.5).clamp(-1.0, 1.0);
     let t = cos_t.acos();
-    let v = Vector3::new(r[(2, 1)] - r[(1, 2)], r[(0, 2)] - r[(2, 0)], r[(1, 0)] - r[(0, 1)]);
+    let v = Vector3::new(
+        r[(2, 1)] - r[(1, 2)],
+        r[(0, 2)] - r[(2, 0)],
+        r[(1, 0)] - r[(0, 1)],
+    );
     if t < 1e-4 {
         // sin t / t ≈ 1 - t²/6
         v * (0.5 * (1.0 + t * t / 6.0))
@@ -399,12 +507,18 @@ pub fn exp6(m: &Motion) -> SE3 {
     let s = skew(&w);
     // V = I + (1-cos t)/t² [w] + (t - sin t)/t³ [w]²
     let (b, c) = if t < 1e-4 {
-        (0.5 - t2 / 24.0 + t2 * t2 / 720.0, 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0)
+        (
+            0.5 - t2 / 24.0 + t2 * t2 / 720.0,
+            1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0,
+        )
     } else {
         ((1.0 - t.cos()) / t2, (t - t.sin()) / (t2 * t))
     };
     let v = Matrix3::identity() + s * b + s * s * c;
-    SE3 { rotation: r, translation: v * m.linear }
+    SE3 {
+        rotation: r,
+        translation: v * m.linear,
+    }
 }
 
 /// SE(3) logarithm: the twist `[v; ω]` with `exp6(log6(M)) = M`.
@@ -420,7 +534,10 @@ pub fn log6(mm: &SE3) -> Motion {
         (1.0 - t * t.sin() / (2.0 * (1.0 - t.cos()))) / t2
     };
     let vinv = Matrix3::identity() - s * 0.5 + s * s * d;
-    Motion { linear: vinv * mm.translation, angular: w }
+    Motion {
+        linear: vinv * mm.translation,
+        angular: w,
+    }
 }
 
 /// The right Jacobian of SO(3)'s exponential: `exp3(w + δ) ≈ exp3(w)·exp3(Jr(w)·δ)`.
@@ -429,7 +546,10 @@ pub fn jexp3(w: &Vector3<f64>) -> Matrix3<f64> {
     let t = t2.sqrt();
     let s = skew(w);
     let (a, b) = if t < 1e-4 {
-        (0.5 - t2 / 24.0 + t2 * t2 / 720.0, 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0)
+        (
+            0.5 - t2 / 24.0 + t2 * t2 / 720.0,
+            1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0,
+        )
     } else {
         ((1.0 - t.cos()) / t2, (t - t.sin()) / (t2 * t))
     };
@@ -447,7 +567,11 @@ pub fn matrix_to_quat(r: &Matrix3<f64>) -> [f64; 4] {
     let rot = nalgebra::Rotation3::from_matrix_unchecked(*r);
     let q = UnitQuaternion::from_rotation_matrix(&rot);
     let c = q.coords; // [x, y, z, w]
-    if c[3] < 0.0 { [-c[0], -c[1], -c[2], -c[3]] } else { [c[0], c[1], c[2], c[3]] }
+    if c[3] < 0.0 {
+        [-c[0], -c[1], -c[2], -c[3]]
+    } else {
+        [c[0], c[1], c[2], c[3]]
+    }
 }
 
 #[cfg(test)]
@@ -461,8 +585,16 @@ mod tests {
 
     fn rand_motion(r: &mut impl rand::Rng) -> Motion {
         Motion::new(
-            Vector3::new(r.gen_range(-1.0..1.0), r.gen_range(-1.0..1.0), r.gen_range(-1.0..1.0)),
-            Vector3::new(r.gen_range(-1.0..1.0), r.gen_range(-1.0..1.0), r.gen_range(-1.0..1.0)),
+            Vector3::new(
+                r.gen_range(-1.0..1.0),
+                r.gen_range(-1.0..1.0),
+                r.gen_range(-1.0..1.0),
+            ),
+            Vector3::new(
+                r.gen_range(-1.0..1.0),
+                r.gen_range(-1.0..1.0),
+                r.gen_range(-1.0..1.0),
+            ),
         )
     }
 
@@ -476,7 +608,10 @@ mod tests {
             assert!((m.act_motion(&v).to_vector() - a * v.to_vector()).amax() < 1e-12);
             let back = m.act_inv_motion(&m.act_motion(&v));
             assert!((back.to_vector() - v.to_vector()).amax() < 1e-12);
-            let f = Force { linear: v.angular, angular: v.linear };
+            let f = Force {
+                linear: v.angular,
+                angular: v.linear,
+            };
             // Force action is the inverse transpose of the motion action.
             let af = a.try_inverse().unwrap().transpose();
             assert!((m.act_force(&f).to_vector() - af * f.to_vector()).amax() < 1e-12);
@@ -490,8 +625,16 @@ mod tests {
     #[test]
     fn inertia_apply_and_union() {
         let mut r = rng();
-        let i1 = Inertia::new(2.0, Vector3::new(0.1, -0.2, 0.3), Matrix3::new(0.3, 0.01, 0.0, 0.01, 0.2, 0.02, 0.0, 0.02, 0.1));
-        let i2 = Inertia::new(1.5, Vector3::new(-0.3, 0.1, 0.0), Matrix3::from_diagonal(&Vector3::new(0.1, 0.2, 0.15)));
+        let i1 = Inertia::new(
+            2.0,
+            Vector3::new(0.1, -0.2, 0.3),
+            Matrix3::new(0.3, 0.01, 0.0, 0.01, 0.2, 0.02, 0.0, 0.02, 0.1),
+        );
+        let i2 = Inertia::new(
+            1.5,
+            Vector3::new(-0.3, 0.1, 0.0),
+            Matrix3::from_diagonal(&Vector3::new(0.1, 0.2, 0.15)),
+        );
         let v = rand_motion(&mut r);
         assert!((i1.apply(&v).to_vector() - i1.matrix() * v.to_vector()).amax() < 1e-12);
         let u = i1.add(&i2);
