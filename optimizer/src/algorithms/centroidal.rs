@@ -61,7 +61,7 @@ pub fn com_jacobian(model: &Model, data: &mut Data, q: &DVector<f64>) -> Vector3
     let total = data.mass[0];
     for i in 1..model.njoints {
         let ratio = data.mass[i] / total;
-        let c = data.com[i];
+        let c = data.com[i] - data.origin;
         let iv = model.idx_v[i];
         for k in iv..iv + model.kinds[i].nv() {
             let s = get_col(&data.j, k);

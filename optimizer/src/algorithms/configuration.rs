@@ -2,9 +2,9 @@
 
 use crate::multibody::{JointKind, Model};
 use crate::spatial::{
-    Motion, SE3, exp6, log6, matrix_to_quat, quat_to_matrix, random_unit_quaternion,
+    Motion, SE3, exp6, jexp6, jlog6, log6, matrix_to_quat, quat_to_matrix, random_unit_quaternion,
 };
-use nalgebra::{DVector, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix6, Vector3};
 use rand::Rng;
 
 /// The neutral configuration: identity base, all joints at zero.
@@ -125,6 +125,84 @@ pub fn normalize(model: &Model, q: &mut DVector<f64>) {
             if n > 0.0 {
                 for k in 0..4 {
                     q[iq + k] /= n;
+                }
+            }
+        }
+    }
+}
+
+/// Which argument a configuration-space Jacobian is taken with respect to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Argument {
+    /// The first argument (`q` of `integrate(q, v)`, `q0` of `difference(q0, q1)`).
+    First,
+    /// The second argument (`v` of `integrate`, `q1` of `difference`).
+    Second,
+}
+
+fn ff_block(out: &mut DMatrix<f64>, iv: usize, b: &Matrix6<f64>) {
+    out.view_mut((iv, iv), (6, 6)).copy_from(b);
+}
+
+/// Jacobian of `integrate(q, v)` (tangent space, nv × nv, block diagonal) with respect to `q` or `v`, into
+/// `out`. Free-flyer: `Ad(exp(v))⁻¹` for q and the right Jacobian of `exp6` for v; revolute: 1.
+pub fn jintegrate(
+    model: &Model,
+    q: &DVector<f64>,
+    v: &DVector<f64>,
+    arg: Argument,
+    out: &mut DMatrix<f64>,
+) {
+    let _ = q;
+    out.fill(0.0);
+    for j in 1..model.njoints {
+        let iv = model.idx_v[j];
+        match model.kinds[j] {
+            JointKind::FreeFlyer => {
+                let dv = Motion::new(
+                    Vector3::new(v[iv], v[iv + 1], v[iv + 2]),
+                    Vector3::new(v[iv + 3], v[iv + 4], v[iv + 5]),
+                );
+                let b = match arg {
+                    Argument::First => exp6(&dv).inverse_action_matrix(),
+                    Argument::Second => jexp6(&dv),
+                };
+                ff_block(out, iv, &b);
+            }
+            JointKind::Revolute { .. } => out[(iv, iv)] = 1.0,
+        }
+    }
+}
+
+/// Jacobian of `difference(q0, q1)` (tangent space, nv × nv, block diagonal) with respect to `q0` or `q1`, into
+/// `out`. Free-flyer, with `D = M0⁻¹M1`: `−Jlog6(D)·Ad(D⁻¹)` for q0 and `Jlog6(D)` for q1; revolute: ∓1.
+pub fn jdifference(
+    model: &Model,
+    q0: &DVector<f64>,
+    q1: &DVector<f64>,
+    arg: Argument,
+    out: &mut DMatrix<f64>,
+) {
+    out.fill(0.0);
+    for j in 1..model.njoints {
+        let iq = model.idx_q[j];
+        let iv = model.idx_v[j];
+        match model.kinds[j] {
+            JointKind::FreeFlyer => {
+                let m0 = ff_placement(&q0.as_slice()[iq..iq + 7]);
+                let m1 = ff_placement(&q1.as_slice()[iq..iq + 7]);
+                let d = m0.inv_compose(&m1);
+                let jl = jlog6(&d);
+                let b = match arg {
+                    Argument::First => -(jl * d.inverse_action_matrix()),
+                    Argument::Second => jl,
+                };
+                ff_block(out, iv, &b);
+            }
+            JointKind::Revolute { .. } => {
+                out[(iv, iv)] = match arg {
+                    Argument::First => -1.0,
+                    Argument::Second => 1.0,
                 }
             }
         }

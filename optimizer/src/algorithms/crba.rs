@@ -1,6 +1,6 @@
 //! Composite rigid-body algorithm: the joint-space inertia matrix.
 
-use super::jacobians::{fill_joint_jacobians, get_col};
+use super::jacobians::{centered, fill_joint_jacobians, get_col};
 use crate::multibody::{Data, Model};
 use crate::spatial::Motion;
 use nalgebra::{DVector, Vector6};
@@ -11,7 +11,7 @@ pub fn crba<'a>(model: &Model, data: &'a mut Data, q: &DVector<f64>) -> &'a nalg
     fill_joint_jacobians(model, data);
     // Composite inertias in the world frame, accumulated leaf to root.
     for i in 1..model.njoints {
-        data.ycrb[i] = model.inertias[i].transformed(&data.o_mi[i]).matrix();
+        data.ycrb[i] = model.inertias[i].transformed(&centered(data, i)).matrix();
     }
     for i in (1..model.njoints).rev() {
         let iv = model.idx_v[i];

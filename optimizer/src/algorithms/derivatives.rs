@@ -17,7 +17,7 @@
 //! two 6-vector dot products. Forward dynamics follows from `∂a/∂x = −M⁻¹ ∂τ/∂x` through the tree factorization.
 
 use super::factorization::factorize;
-use super::jacobians::{fill_joint_jacobians, get_col};
+use super::jacobians::{centered, fill_joint_jacobians, get_col};
 use super::rnea::rnea_impl;
 use crate::multibody::{Data, Model};
 use crate::spatial::{Force, Motion, skew};
@@ -66,7 +66,7 @@ pub fn rnea_derivatives(
     data.ov[0] = Motion::zero();
     data.oa_gf[0] = model.gravity.scale(-1.0);
     for i in 1..nj {
-        let o = data.o_mi[i];
+        let o = centered(data, i);
         data.ov[i] = o.act_motion(&data.v[i]);
         data.oa_gf[i] = o.act_motion(&data.a_gf[i]);
         let inertia = &model.inertias[i];

@@ -1,7 +1,7 @@
 //! Joint and frame Jacobians.
 
 use crate::multibody::{Data, JointKind, Model};
-use crate::spatial::Motion;
+use crate::spatial::{Motion, SE3};
 use nalgebra::{DVector, Matrix6xX, Vector3};
 
 /// The frame in which a velocity or a Jacobian is expressed (Pinocchio's `ReferenceFrame`).
@@ -22,10 +22,22 @@ pub fn compute_joint_jacobians(model: &Model, data: &mut Data, q: &DVector<f64>)
     fill_joint_jacobians(model, data);
 }
 
-/// `data.j` from the placements already in `data.o_mi`.
+/// The placement of joint `i` in world axes about `data.origin` (see [`Data::origin`]).
+#[inline]
+pub(crate) fn centered(data: &Data, i: usize) -> SE3 {
+    let o = &data.o_mi[i];
+    SE3::new(o.rotation, o.translation - data.origin)
+}
+
+/// `data.j` (about `data.origin`, set here to the root joint's position) from the placements in `data.o_mi`.
 pub(crate) fn fill_joint_jacobians(model: &Model, data: &mut Data) {
+    data.origin = if model.njoints > 1 {
+        data.o_mi[1].translation
+    } else {
+        Vector3::zeros()
+    };
     for i in 1..model.njoints {
-        let o = data.o_mi[i];
+        let o = centered(data, i);
         let iv = model.idx_v[i];
         match &model.kinds[i] {
             JointKind::FreeFlyer => {
@@ -78,13 +90,15 @@ pub fn frame_jacobian(
 ) {
     out.fill(0.0);
     let f = &model.frames[frame];
-    let o_mf = data.o_mi[f.parent].compose(&f.placement);
+    let o_mf = centered(data, f.parent).compose(&f.placement);
     for &jnt in &model.supports[f.parent] {
         let iv = model.idx_v[jnt];
         for c in iv..iv + model.kinds[jnt].nv() {
             let w = get_col(&data.j, c);
             let m = match rf {
-                ReferenceFrame::World => w,
+                ReferenceFrame::World => {
+                    Motion::new(w.linear + data.origin.cross(&w.angular), w.angular)
+                }
                 ReferenceFrame::Local => o_mf.act_inv_motion(&w),
                 ReferenceFrame::LocalWorldAligned => {
                     Motion::new(w.linear - o_mf.translation.cross(&w.angular), w.angular)

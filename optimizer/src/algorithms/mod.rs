@@ -10,6 +10,7 @@ pub mod derivatives;
 pub mod factorization;
 mod jacobians;
 mod kinematics;
+pub mod kinematics_derivatives;
 mod rnea;
 
 pub use aba::aba;

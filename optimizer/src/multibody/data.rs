@@ -31,8 +31,12 @@ pub struct Data {
     pub g: DVector<f64>,
     /// Joint accelerations (ABA and contact dynamics output).
     pub ddq: DVector<f64>,
-    /// Joint Jacobian columns in the world frame (`J`, 6 × nv).
+    /// Joint motion-subspace columns in world axes, about the point `origin` (`J`, 6 × nv).
     pub j: Matrix6xX<f64>,
+    /// The point about which `j` and the other world-frame spatial quantities of the derivative algorithms are
+    /// taken: the root joint's position. Working about it, rather than the world origin, keeps their precision
+    /// independent of how far the body has walked (products like `p × ω` would otherwise grow with |p|).
+    pub origin: Vector3<f64>,
     /// Composite rigid-body inertias in the world frame (CRBA).
     pub ycrb: Vec<Matrix6<f64>>,
     /// Articulated-body inertias (ABA), joint frames.
@@ -104,6 +108,7 @@ impl Data {
             g: DVector::zeros(nv),
             ddq: DVector::zeros(nv),
             j: Matrix6xX::zeros(nv),
+            origin: Vector3::zeros(),
             ycrb: vec![Matrix6::zeros(); nj],
             ia: vec![Matrix6::zeros(); nj],
             pa: vec![Vector6::zeros(); nj],

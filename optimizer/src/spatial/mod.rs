@@ -556,6 +556,42 @@ pub fn jexp3(w: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::identity() - s * a + s * s * b
 }
 
+/// The motion cross-product matrix `[m×]` (`ad_m`) for `[v; ω]` vectors: `[m×]·n = m × n`.
+pub fn motion_cross_matrix(m: &Motion) -> Matrix6<f64> {
+    let mut out = Matrix6::zeros();
+    let w = skew(&m.angular);
+    out.fixed_view_mut::<3, 3>(0, 0).copy_from(&w);
+    out.fixed_view_mut::<3, 3>(0, 3).copy_from(&skew(&m.linear));
+    out.fixed_view_mut::<3, 3>(3, 3).copy_from(&w);
+    out
+}
+
+/// The right Jacobian of SE(3)'s exponential: `exp6(ξ + δ) ≈ exp6(ξ)·exp6(Jr(ξ)·δ)`, summed as the series
+/// `Σ (−ad_ξ)ⁿ/(n+1)!` (an entire function: it converges for every ξ, and the terms shrink fast for the
+/// rotations of at most π that `log6` returns).
+pub fn jexp6(xi: &Motion) -> Matrix6<f64> {
+    let ad = -motion_cross_matrix(xi);
+    let mut term = Matrix6::identity();
+    let mut sum = Matrix6::identity();
+    for n in 1..80 {
+        term = term * ad / (n as f64 + 1.0);
+        sum += term;
+        if term.amax() < 1e-18 * sum.amax() {
+            break;
+        }
+    }
+    sum
+}
+
+/// The Jacobian of SE(3)'s logarithm: `log6(M·exp6(δ)) ≈ log6(M) + Jlog6(M)·δ` (the inverse of [`jexp6`] at
+/// `log6(M)`).
+pub fn jlog6(m: &SE3) -> Matrix6<f64> {
+    let j = jexp6(&log6(m));
+    // Block upper triangular with invertible diagonal blocks (Jr of SO(3) is invertible below π).
+    j.try_inverse()
+        .unwrap_or_else(|| Matrix6::from_element(f64::NAN))
+}
+
 /// Quaternion (x, y, z, w storage order as in Pinocchio's q) to a rotation matrix; normalizes first.
 pub fn quat_to_matrix(x: f64, y: f64, z: f64, w: f64) -> Matrix3<f64> {
     let q = UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z));
@@ -676,6 +712,32 @@ mod tests {
             d[k] = h;
             let col = log3(&(r0.transpose() * exp3(&(w + d)))) / h;
             assert!((col - j.column(k)).amax() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn jexp6_and_jlog6_match_finite_differences() {
+        let mut r = rng();
+        for _ in 0..10 {
+            let xi = rand_motion(&mut r).scale(2.0);
+            let j = jexp6(&xi);
+            let m0 = exp6(&xi);
+            let jl = jlog6(&m0);
+            let h = 1e-6;
+            for k in 0..6 {
+                let mut d = Vector6::zeros();
+                d[k] = h;
+                let dm = Motion::from_vector(&d);
+                let mp = exp6(&(xi + dm));
+                let mm = exp6(&(xi - dm));
+                let col = (log6(&m0.inv_compose(&mp)).to_vector()
+                    - log6(&m0.inv_compose(&mm)).to_vector())
+                    / (2.0 * h);
+                assert!((col - j.column(k)).amax() < 1e-8);
+                let lp = log6(&m0.compose(&exp6(&dm))).to_vector();
+                let lm = log6(&m0.compose(&exp6(&dm.scale(-1.0)))).to_vector();
+                assert!(((lp - lm) / (2.0 * h) - jl.column(k)).amax() < 1e-7);
+            }
         }
     }
 

@@ -3,14 +3,14 @@
 <!-- Credits: LAAS whole-body model: Maldonado G., Souères P., Watier B. (2018), Gepetto/skeleton-model (data/whole_body/wholebody.osim), LGPL-3.0 -->
 <!-- Credits: after the OpenSim running model of Hamner S.R. et al. (2010), CC BY 3.0 -->
 <!-- Credits: OpenSim <credits>: Delp S.L., Loan J.P., Hoy M.G., Zajac F.E., Topp E.L., Rosen J.M., Thelen D.G., Anderson F.C., Seth A., Hamner S.R. -->
-<!-- Credits: Scaled by gaitopt (uniform first version) to subject 's01': 1.74 m, 71 kg, Male (length scale 1.0238004177576419, mass scale 0.9526620867325032). -->
+<!-- Credits: Scaled by gaitopt to subject 's01' (1.74 m, 71 kg, Male): lengths × 1.0238004177576419 (stature / generic stature 1.69955 m); segment masses, and limb CoMs and inertias, from de Leva 1996 (J Biomech 29:1223, Table 4, male figures), trunk split at the lumbosacral joint by Dumas, Chèze, Verriest 2007 (J Biomech 40:543); other CoMs and inertias scaled from the generic model. -->
 <!-- Frames: root link 'pelvis' = OpenSim pelvis re-expressed by Rx(+90 deg) (Z up); other links keep their OpenSim frames. Composition: BodyFixed. Limits effort/velocity are placeholders. Units SI. -->
 <robot name="Whole-body">
   <link name="pelvis">
     <inertial>
       <origin xyz="-0.07238268953546528 0 0" rpy="0 0 0"/>
-      <mass value="11.21950139544869"/>
-      <inertia ixx="0.102650862168189" ixy="0" ixz="0" iyy="0.0578160011628224" iyz="0" izz="0.08697363905495391"/>
+      <mass value="9.224499368421052"/>
+      <inertia ixx="0.08439794068054193" ixy="0" ixz="0" iyy="0.04753541600586943" iyz="0" izz="0.07150837191901946"/>
     </inertial>
   </link>
   <link name="hip_flexion_r_link"/>
@@ -38,9 +38,9 @@
   </joint>
   <link name="femur_r">
     <inertial>
-      <origin xyz="0 -0.17404607101879913 0" rpy="0 0 0"/>
-      <mass value="8.861091133533705"/>
-      <inertia ixx="0.1337057436217948" ixy="0" ixz="0" iyy="0.03504907842513068" iyz="0" izz="0.14099515309482769"/>
+      <origin xyz="0 -0.1635060457179842 0" rpy="0 0 0"/>
+      <mass value="10.0536"/>
+      <inertia ixx="0.1734895085880313" ixy="0" ixz="0" iyy="0.035583933815863514" iyz="0" izz="0.1734895085880313"/>
     </inertial>
   </link>
   <joint name="knee_angle_r" type="revolute">
@@ -52,9 +52,9 @@
   </joint>
   <link name="tibia_r">
     <inertial>
-      <origin xyz="0 -0.19114353799535175 0" rpy="0 0 0"/>
-      <mass value="3.5319946865607554"/>
-      <inertia ixx="0.05032688184121328" ixy="0" ixz="0" iyy="0.0050926011386942015" iyz="0" izz="0.051025866311230135"/>
+      <origin xyz="0 -0.19348292194992794 0" rpy="0 0 0"/>
+      <mass value="3.0743"/>
+      <inertia ixx="0.03753714206758092" ixy="0" ixz="0" iyy="0.006198892494898682" iyz="0" izz="0.03605653385441068"/>
     </inertial>
   </link>
   <joint name="ankle_angle_r" type="revolute">
@@ -67,8 +67,8 @@
   <link name="talus_r">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.09526620867325032"/>
-      <inertia ixx="0.000998549242881216" ixy="0" ixz="0" iyy="0.000998549242881216" iyz="0" izz="0.000998549242881216"/>
+      <mass value="0.06208987616494319"/>
+      <inertia ixx="0.0006508057757157427" ixy="0" ixz="0" iyy="0.0006508057757157427" iyz="0" izz="0.0006508057757157427"/>
     </inertial>
   </link>
   <joint name="subtalar_angle_r" type="revolute">
@@ -81,8 +81,8 @@
   <link name="calcn_r">
     <inertial>
       <origin xyz="0.1023800417757642 0.030714012532729255 0" rpy="0 0 0"/>
-      <mass value="1.190827608415629"/>
-      <inertia ixx="0.0013979689400337022" ixy="0" ixz="0" iyy="0.003894342047236742" iyz="0" izz="0.004094051895812986"/>
+      <mass value="0.7761234520617899"/>
+      <inertia ixx="0.0009111280860020396" ixy="0" ixz="0" iyy="0.0025381425252913956" iyz="0" izz="0.002668303680434545"/>
     </inertial>
   </link>
   <link name="heel_r"/>
@@ -113,8 +113,8 @@
   <link name="toes_r">
     <inertial>
       <origin xyz="0.03542349445441441 0.006142802506545851 -0.017916507310758733" rpy="0 0 0"/>
-      <mass value="0.20634660798626017"/>
-      <inertia ixx="0.0000998549242881216" ixy="0" ixz="0" iyy="0.0001997098485762432" iyz="0" izz="0.000998549242881216"/>
+      <mass value="0.13448667177326695"/>
+      <inertia ixx="0.00006508057757157426" ixy="0" ixz="0" iyy="0.00013016115514314852" iyz="0" izz="0.00019504649098200808"/>
     </inertial>
   </link>
   <link name="hip_flexion_l_link"/>
@@ -142,9 +142,9 @@
   </joint>
   <link name="femur_l">
     <inertial>
-      <origin xyz="0 -0.17404607101879913 0" rpy="0 0 0"/>
-      <mass value="8.861091133533705"/>
-      <inertia ixx="0.1337057436217948" ixy="0" ixz="0" iyy="0.03504907842513068" iyz="0" izz="0.14099515309482769"/>
+      <origin xyz="0 -0.1635060457179842 0" rpy="0 0 0"/>
+      <mass value="10.0536"/>
+      <inertia ixx="0.1734895085880313" ixy="0" ixz="0" iyy="0.035583933815863514" iyz="0" izz="0.1734895085880313"/>
     </inertial>
   </link>
   <joint name="knee_angle_l" type="revolute">
@@ -156,9 +156,9 @@
   </joint>
   <link name="tibia_l">
     <inertial>
-      <origin xyz="0 -0.19114353799535175 0" rpy="0 0 0"/>
-      <mass value="3.5319946865607554"/>
-      <inertia ixx="0.05032688184121328" ixy="0" ixz="0" iyy="0.0050926011386942015" iyz="0" izz="0.051025866311230135"/>
+      <origin xyz="0 -0.19348292194992794 0" rpy="0 0 0"/>
+      <mass value="3.0743"/>
+      <inertia ixx="0.03753714206758092" ixy="0" ixz="0" iyy="0.006198892494898682" iyz="0" izz="0.03605653385441068"/>
     </inertial>
   </link>
   <joint name="ankle_angle_l" type="revolute">
@@ -171,8 +171,8 @@
   <link name="talus_l">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.09526620867325032"/>
-      <inertia ixx="0.000998549242881216" ixy="0" ixz="0" iyy="0.000998549242881216" iyz="0" izz="0.000998549242881216"/>
+      <mass value="0.06208987616494319"/>
+      <inertia ixx="0.0006508057757157427" ixy="0" ixz="0" iyy="0.0006508057757157427" iyz="0" izz="0.0006508057757157427"/>
     </inertial>
   </link>
   <joint name="subtalar_angle_l" type="revolute">
@@ -185,8 +185,8 @@
   <link name="calcn_l">
     <inertial>
       <origin xyz="0.1023800417757642 0.030714012532729255 0" rpy="0 0 0"/>
-      <mass value="1.190827608415629"/>
-      <inertia ixx="0.0013979689400337022" ixy="0" ixz="0" iyy="0.003894342047236742" iyz="0" izz="0.004094051895812986"/>
+      <mass value="0.7761234520617899"/>
+      <inertia ixx="0.0009111280860020396" ixy="0" ixz="0" iyy="0.0025381425252913956" iyz="0" izz="0.002668303680434545"/>
     </inertial>
   </link>
   <link name="heel_l"/>
@@ -217,8 +217,8 @@
   <link name="toes_l">
     <inertial>
       <origin xyz="0.03542349445441441 0.006142802506545851 0.017916507310758733" rpy="0 0 0"/>
-      <mass value="0.20634660798626017"/>
-      <inertia ixx="0.0000998549242881216" ixy="0" ixz="0" iyy="0.0001997098485762432" iyz="0" izz="0.000998549242881216"/>
+      <mass value="0.13448667177326695"/>
+      <inertia ixx="0.00006508057757157426" ixy="0" ixz="0" iyy="0.00013016115514314852" iyz="0" izz="0.00019504649098200808"/>
     </inertial>
   </link>
   <link name="lumbar_extension_link"/>
@@ -247,8 +247,8 @@
   <link name="torso">
     <inertial>
       <origin xyz="0.0030714012532729257 0.2518549027683799 0" rpy="0 0 0"/>
-      <mass value="20.272649205667697"/>
-      <inertia ixx="0.6265890507784173" ixy="0" ixz="0" iyy="0.6265890507784173" iyz="0" izz="0.8443577622670915"/>
+      <mass value="21.632100631578933"/>
+      <inertia ixx="0.6686071101795023" ixy="0" ixz="0" iyy="0.6686071101795023" iyz="0" izz="0.9009790430996099"/>
     </inertial>
   </link>
   <link name="neck_flexion_link"/>
@@ -277,8 +277,8 @@
   <link name="head_and_neck">
     <inertial>
       <origin xyz="-0.006142802506545851 0.15254626224588863 0" rpy="0 0 0"/>
-      <mass value="4.46798518677544"/>
-      <inertia ixx="0.02679447125392882" ixy="0.0002258428808116875" ixz="0.00025093642328529245" iyy="0.01742618211214154" iyz="0.000111527964937403" izz="0.02689432617821694"/>
+      <mass value="4.9274000000000004"/>
+      <inertia ixx="0.02954957819631745" ixy="0.00024906488369864845" ixz="0.0002767386373069671" iyy="0.019218006808419136" iyz="0.00012299568406339473" izz="0.02965970057438477"/>
     </inertial>
   </link>
   <link name="arm_flex_r_link"/>
@@ -306,9 +306,9 @@
   </joint>
   <link name="humerus_r">
     <inertial>
-      <origin xyz="0 -0.1684172163219676 0" rpy="0 0 0"/>
-      <mass value="1.936285691283813"/>
-      <inertia ixx="0.011928669255459006" ixy="0" ixz="0" iyy="0.00411502142991349" iyz="0" izz="0.013389546797794225"/>
+      <origin xyz="0.007767283829248919 -0.16916947988820571 -0.005670046282839576" rpy="0 0 0"/>
+      <mass value="1.9241"/>
+      <inertia ixx="0.013448607825974866" ixy="0.0004269466706679998" ixz="0.000014309953453729336" iyy="0.0041677708319850975" iyz="-0.00026246016879742586" izz="0.011989642011719422"/>
     </inertial>
   </link>
   <joint name="elbow_flex_r" type="revolute">
@@ -320,9 +320,9 @@
   </joint>
   <link name="ulna_r">
     <inertial>
-      <origin xyz="0 -0.12339354535023977 0" rpy="0 0 0"/>
-      <mass value="0.5787422176899957"/>
-      <inertia ixx="0.0029577028574141614" ixy="0" ixz="0" iyy="0.0006171034321005914" iyz="0" izz="0.003208338717377347"/>
+      <origin xyz="-0.003826123988114501 -0.10987382592333265 0.005235795397605249" rpy="0 0 0"/>
+      <mass value="0.5751"/>
+      <inertia ixx="0.0027900004535097605" ixy="-0.00013010998238397527" ixz="-0.0000035852068410544334" iyy="0.0005149241809066199" iyz="0.0002796959305011136" izz="0.0026132172987109563"/>
     </inertial>
   </link>
   <joint name="pro_sup_r" type="revolute">
@@ -334,9 +334,9 @@
   </joint>
   <link name="radius_r">
     <inertial>
-      <origin xyz="0 -0.12339354535023977 0" rpy="0 0 0"/>
-      <mass value="0.5787422176899957"/>
-      <inertia ixx="0.0029577028574141614" ixy="0" ixz="0" iyy="0.0006171034321005914" iyz="0" izz="0.003208338717377347"/>
+      <origin xyz="-0.0038261239881145007 -0.10987382592333265 0.005235795397605249" rpy="0 0 0"/>
+      <mass value="0.5751"/>
+      <inertia ixx="0.0027900004535097605" ixy="-0.00013010998238397527" ixz="-0.0000035852068410544334" iyy="0.0005149241809066199" iyz="0.0002796959305011136" izz="0.0026132172987109563"/>
     </inertial>
   </link>
   <joint name="wrist_flex_r" type="revolute">
@@ -349,8 +349,8 @@
   <link name="lunate_r">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.009526620867325033"/>
-      <inertia ixx="0.00000998549242881216" ixy="0" ixz="0" iyy="0.00000998549242881216" iyz="0" izz="0.00000998549242881216"/>
+      <mass value="0.00763171806167401"/>
+      <inertia ixx="0.000007999317279965688" ixy="0" ixz="0" iyy="0.000007999317279965688" iyz="0" izz="0.000007999317279965688"/>
     </inertial>
   </link>
   <joint name="wrist_dev_r" type="revolute">
@@ -363,8 +363,8 @@
   <link name="hand_r">
     <inertial>
       <origin xyz="0 -0.06971568944720663 0" rpy="0 0 0"/>
-      <mass value="0.4358429046801202"/>
-      <inertia ixx="0.0008907059246500446" ixy="0" ixz="0" iyy="0.000546206435856025" iyz="0" izz="0.0013380559854608294"/>
+      <mass value="0.34915110132158594"/>
+      <inertia ixx="0.0007135391013729394" ixy="0" ixz="0" iyy="0.0004375626552141231" iyz="0" izz="0.0010719085155154022"/>
     </inertial>
   </link>
   <joint name="hand_finger_flex_r" type="revolute">
@@ -377,8 +377,8 @@
   <link name="fingers_r">
     <inertial>
       <origin xyz="0 -0.06971568944720663 0" rpy="0 0 0"/>
-      <mass value="0.09526620867325032"/>
-      <inertia ixx="0.000998549242881216" ixy="0" ixz="0" iyy="0.000998549242881216" iyz="0" izz="0.000998549242881216"/>
+      <mass value="0.0763171806167401"/>
+      <inertia ixx="0.0007999317279965688" ixy="0" ixz="0" iyy="0.0007999317279965688" iyz="0" izz="0.0007999317279965688"/>
     </inertial>
   </link>
   <link name="arm_flex_l_link"/>
@@ -406,9 +406,9 @@
   </joint>
   <link name="humerus_l">
     <inertial>
-      <origin xyz="0 -0.1684172163219676 0" rpy="0 0 0"/>
-      <mass value="1.936285691283813"/>
-      <inertia ixx="0.011928669255459006" ixy="0" ixz="0" iyy="0.00411502142991349" iyz="0" izz="0.013389546797794225"/>
+      <origin xyz="0.007767283829248919 -0.16916947988820571 0.005670046282839576" rpy="0 0 0"/>
+      <mass value="1.9241"/>
+      <inertia ixx="0.013448607825974866" ixy="0.0004269466706679998" ixz="-0.000014309953453729336" iyy="0.0041677708319850975" iyz="0.00026246016879742586" izz="0.011989642011719422"/>
     </inertial>
   </link>
   <joint name="elbow_flex_l" type="revolute">
@@ -420,9 +420,9 @@
   </joint>
   <link name="ulna_l">
     <inertial>
-      <origin xyz="0 -0.12339354535023977 0" rpy="0 0 0"/>
-      <mass value="0.5787422176899957"/>
-      <inertia ixx="0.0029577028574141614" ixy="0" ixz="0" iyy="0.0006171034321005914" iyz="0" izz="0.003208338717377347"/>
+      <origin xyz="-0.003826123988114501 -0.10987382592333265 -0.005235795397605249" rpy="0 0 0"/>
+      <mass value="0.5751"/>
+      <inertia ixx="0.0027900004535097605" ixy="-0.00013010998238397527" ixz="0.0000035852068410544334" iyy="0.0005149241809066199" iyz="-0.0002796959305011136" izz="0.0026132172987109563"/>
     </inertial>
   </link>
   <joint name="pro_sup_l" type="revolute">
@@ -434,9 +434,9 @@
   </joint>
   <link name="radius_l">
     <inertial>
-      <origin xyz="0 -0.12339354535023977 0" rpy="0 0 0"/>
-      <mass value="0.5787422176899957"/>
-      <inertia ixx="0.0029577028574141614" ixy="0" ixz="0" iyy="0.0006171034321005914" iyz="0" izz="0.003208338717377347"/>
+      <origin xyz="-0.0038261239881145007 -0.10987382592333265 -0.005235795397605249" rpy="0 0 0"/>
+      <mass value="0.5751"/>
+      <inertia ixx="0.0027900004535097605" ixy="-0.00013010998238397527" ixz="0.0000035852068410544334" iyy="0.0005149241809066199" iyz="-0.0002796959305011136" izz="0.0026132172987109563"/>
     </inertial>
   </link>
   <joint name="wrist_flex_l" type="revolute">
@@ -449,8 +449,8 @@
   <link name="lunate_l">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.009526620867325033"/>
-      <inertia ixx="0.00000998549242881216" ixy="0" ixz="0" iyy="0.00000998549242881216" iyz="0" izz="0.00000998549242881216"/>
+      <mass value="0.00763171806167401"/>
+      <inertia ixx="0.000007999317279965688" ixy="0" ixz="0" iyy="0.000007999317279965688" iyz="0" izz="0.000007999317279965688"/>
     </inertial>
   </link>
   <joint name="wrist_dev_l" type="revolute">
@@ -463,8 +463,8 @@
   <link name="hand_l">
     <inertial>
       <origin xyz="0 -0.06971568944720663 0" rpy="0 0 0"/>
-      <mass value="0.4358429046801202"/>
-      <inertia ixx="0.0008907059246500446" ixy="0" ixz="0" iyy="0.000546206435856025" iyz="0" izz="0.0013380559854608294"/>
+      <mass value="0.34915110132158594"/>
+      <inertia ixx="0.0007135391013729394" ixy="0" ixz="0" iyy="0.0004375626552141231" iyz="0" izz="0.0010719085155154022"/>
     </inertial>
   </link>
   <joint name="hand_finger_flex_l" type="revolute">
@@ -477,8 +477,8 @@
   <link name="fingers_l">
     <inertial>
       <origin xyz="0 -0.06971568944720663 0" rpy="0 0 0"/>
-      <mass value="0.09526620867325032"/>
-      <inertia ixx="0.000998549242881216" ixy="0" ixz="0" iyy="0.000998549242881216" iyz="0" izz="0.000998549242881216"/>
+      <mass value="0.0763171806167401"/>
+      <inertia ixx="0.0007999317279965688" ixy="0" ixz="0" iyy="0.0007999317279965688" iyz="0" izz="0.0007999317279965688"/>
     </inertial>
   </link>
   <gaitopt_segment name="pelvis" links="pelvis"/>
