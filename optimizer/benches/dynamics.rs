@@ -92,6 +92,13 @@ fn bench(c: &mut Criterion) {
                 .expect("solvable")
         })
     });
+    g.bench_function("contact_dynamics_derivatives_two_6d", |b| {
+        b.iter(|| {
+            contact_dynamics(&model, &mut data, &mut cd, &contacts, &q, &v, &tau, 0.0)
+                .expect("solvable");
+            contact::contact_dynamics_derivatives(&model, &mut data, &mut cd, &contacts, &q, &v)
+        })
+    });
     g.finish();
 }
 

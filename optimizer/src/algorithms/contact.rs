@@ -6,7 +6,7 @@
 use super::factorization::{cholesky_in_place, cholesky_solve_in_place, factorize, solve_in_place};
 use super::{ReferenceFrame, crba, frame_jacobian, frame_velocity};
 use crate::multibody::{Data, Model};
-use crate::spatial::{Motion, SE3, log6};
+use crate::spatial::{Force, Motion, SE3, jlog6, log6, skew};
 use nalgebra::{DMatrix, DVector};
 
 /// Kinds of rigid contact (a closed set).
@@ -67,15 +67,42 @@ pub struct ContactData {
     pub lambda: DVector<f64>,
     /// Unconstrained acceleration `M⁻¹(τ − b)` (nv).
     pub a_free: DVector<f64>,
-    /// `M⁻¹ Jᵀ` (nv × nc).
+    /// `M⁻¹ Jᵀ` (nv × nc), filled by the derivative algorithms.
     pub minv_jt: DMatrix<f64>,
+    /// `Jᵀ` (nv × nc).
+    pub jc_t: DMatrix<f64>,
+    /// `W = D^-½ L⁻ᵀ Jᵀ` (nv × nc), with `J M⁻¹ Jᵀ = Wᵀ W`.
+    pub w: DMatrix<f64>,
     /// Cholesky factor of `J M⁻¹ Jᵀ + εI` (nc × nc, lower triangle).
     pub delassus: DMatrix<f64>,
     /// Post-impact velocity (impulse dynamics).
     pub v_plus: DVector<f64>,
     /// Offset of each contact's rows.
     pub offsets: Vec<usize>,
+    /// `∂a/∂q` of contact dynamics, or `∂v⁺/∂q` of impulse dynamics (nv × nv).
+    pub da_dq: DMatrix<f64>,
+    /// `∂a/∂v`, or `∂v⁺/∂v⁻` (nv × nv).
+    pub da_dv: DMatrix<f64>,
+    /// `∂a/∂τ` (nv × nv).
+    pub da_dtau: DMatrix<f64>,
+    /// `∂λ/∂q`, or `∂Λ/∂q` (nc × nv).
+    pub dl_dq: DMatrix<f64>,
+    /// `∂λ/∂v`, or `∂Λ/∂v⁻` (nc × nv).
+    pub dl_dv: DMatrix<f64>,
+    /// `∂λ/∂τ` (nc × nv).
+    pub dl_dtau: DMatrix<f64>,
+    /// Derivatives of the constraint expression `J a + γ` (or `J v⁺`) at fixed `a` (nc × nv).
+    pub dc_dq: DMatrix<f64>,
+    /// Same, with respect to v.
+    pub dc_dv: DMatrix<f64>,
+    /// The contact forces as external forces on their joints (joint frames).
+    pub fext: Vec<Force>,
+    /// The acceleration (or velocity) at which the derivatives are taken.
+    pub point: DVector<f64>,
     jframe: nalgebra::Matrix6xX<f64>,
+    fdv_dq: nalgebra::Matrix6xX<f64>,
+    fda_dq: nalgebra::Matrix6xX<f64>,
+    fda_dv: nalgebra::Matrix6xX<f64>,
 }
 
 impl ContactData {
@@ -95,10 +122,25 @@ impl ContactData {
             lambda: DVector::zeros(nc),
             a_free: DVector::zeros(nv),
             minv_jt: DMatrix::zeros(nv, nc),
+            jc_t: DMatrix::zeros(nv, nc),
+            w: DMatrix::zeros(nv, nc),
             delassus: DMatrix::zeros(nc, nc),
             v_plus: DVector::zeros(nv),
             offsets,
+            da_dq: DMatrix::zeros(nv, nv),
+            da_dv: DMatrix::zeros(nv, nv),
+            da_dtau: DMatrix::zeros(nv, nv),
+            dl_dq: DMatrix::zeros(nc, nv),
+            dl_dv: DMatrix::zeros(nc, nv),
+            dl_dtau: DMatrix::zeros(nc, nv),
+            dc_dq: DMatrix::zeros(nc, nv),
+            dc_dv: DMatrix::zeros(nc, nv),
+            fext: vec![Force::zero(); model.njoints],
+            point: DVector::zeros(nv),
             jframe: nalgebra::Matrix6xX::zeros(nv),
+            fdv_dq: nalgebra::Matrix6xX::zeros(nv),
+            fda_dq: nalgebra::Matrix6xX::zeros(nv),
+            fda_dv: nalgebra::Matrix6xX::zeros(nv),
         }
     }
 }
@@ -116,35 +158,63 @@ fn fill_jacobians(model: &Model, data: &Data, cd: &mut ContactData, contacts: &[
     }
 }
 
-/// `M⁻¹Jᵀ`, the Delassus matrix and its Cholesky factor (needs the factorization of M in `data.ltdl`).
+/// The dofs that move a frame: the path from the root to its joint's last dof (empty on the universe).
+fn frame_chain<'m>(model: &'m Model, frame: usize) -> &'m [usize] {
+    let j = model.frames[frame].parent;
+    if j == 0 {
+        return &[];
+    }
+    &model.supports_v[model.idx_v[j] + model.kinds[j].nv() - 1]
+}
+
+/// The Delassus matrix `J M⁻¹ Jᵀ + εI` and its Cholesky factor, through `W = D^-½ L⁻ᵀ Jᵀ` (so that
+/// `J M⁻¹ Jᵀ = Wᵀ W`). A contact row of J is non-zero only on the dofs that move its frame, and `L⁻ᵀ` keeps it
+/// there, so each column of W costs O(depth²) instead of a full solve.
 fn factor_contact_space(
     model: &Model,
     data: &Data,
     cd: &mut ContactData,
+    contacts: &[RigidContact],
     damping: f64,
 ) -> Result<(), DynamicsError> {
-    let nc = cd.nc;
-    for r in 0..nc {
-        for col in 0..model.nv {
-            cd.minv_jt[(col, r)] = cd.jc[(r, col)];
-        }
-        solve_in_place(model, &data.ltdl, cd.minv_jt.column_mut(r));
-    }
-    for i in 0..nc {
-        for j in 0..=i {
-            let mut s = 0.0;
-            for col in 0..model.nv {
-                s += cd.jc[(i, col)] * cd.minv_jt[(col, j)];
+    let n = model.nv;
+    let h = data.ltdl.as_slice();
+    cd.w.fill(0.0);
+    for (k, c) in contacts.iter().enumerate() {
+        let chain = frame_chain(model, c.frame);
+        for r in cd.offsets[k]..cd.offsets[k] + c.kind.dim() {
+            let x = cd.w.column_mut(r);
+            let x = x.data.into_slice_mut();
+            for &i in chain {
+                x[i] = cd.jc[(r, i)];
             }
-            cd.delassus[(i, j)] = s;
-            cd.delassus[(j, i)] = s;
+            for idx in (0..chain.len()).rev() {
+                let i = chain[idx];
+                let yi = x[i];
+                for &j in &chain[..idx] {
+                    x[j] -= h[i + j * n] * yi;
+                }
+            }
+            for &i in chain {
+                x[i] /= h[i + i * n].sqrt();
+            }
         }
+    }
+    let nc = cd.nc;
+    cd.delassus.gemm_tr(1.0, &cd.w, &cd.w, 0.0);
+    for i in 0..nc {
         cd.delassus[(i, i)] += damping;
     }
     if !cholesky_in_place(&mut cd.delassus, nc) {
         return Err(DynamicsError::SingularContacts);
     }
     Ok(())
+}
+
+/// `M⁻¹Jᵀ` from `M⁻¹` (in `data.minv`) for the derivative algorithms.
+fn fill_minv_jt(data: &Data, cd: &mut ContactData) {
+    cd.jc.transpose_to(&mut cd.jc_t);
+    cd.minv_jt.gemm(1.0, &data.minv, &cd.jc_t, 0.0);
 }
 
 /// Contact forward dynamics. `tau` is the generalized force (nv; zero on an unactuated free-flyer), `damping` an
@@ -205,7 +275,7 @@ pub fn contact_dynamics(
     cd.a_free.copy_from(tau);
     cd.a_free -= &data.nle;
     solve_in_place(model, &data.ltdl, cd.a_free.column_mut(0));
-    factor_contact_space(model, data, cd, damping)?;
+    factor_contact_space(model, data, cd, contacts, damping)?;
     // λ = −(J M⁻¹ Jᵀ)⁻¹ (γ + J a_free)
     let nc = cd.nc;
     for r in 0..nc {
@@ -216,13 +286,11 @@ pub fn contact_dynamics(
         cd.lambda[r] = -s;
     }
     cholesky_solve_in_place(&cd.delassus, nc, cd.lambda.as_mut_slice());
-    data.ddq.copy_from(&cd.a_free);
-    for r in 0..nc {
-        let l = cd.lambda[r];
-        for col in 0..model.nv {
-            data.ddq[col] += cd.minv_jt[(col, r)] * l;
-        }
-    }
+    // a = M⁻¹(τ − b + Jᵀλ)
+    data.ddq.copy_from(tau);
+    data.ddq -= &data.nle;
+    data.ddq.gemv_tr(1.0, &cd.jc, &cd.lambda, 1.0);
+    solve_in_place(model, &data.ltdl, data.ddq.column_mut(0));
     Ok(())
 }
 
@@ -245,7 +313,7 @@ pub fn impulse_dynamics(
     }
     super::update_frame_placements(model, data);
     fill_jacobians(model, data, cd, contacts);
-    factor_contact_space(model, data, cd, damping)?;
+    factor_contact_space(model, data, cd, contacts, damping)?;
     let nc = cd.nc;
     for r in 0..nc {
         let mut s = 0.0;
@@ -255,12 +323,242 @@ pub fn impulse_dynamics(
         cd.lambda[r] = -(1.0 + restitution) * s;
     }
     cholesky_solve_in_place(&cd.delassus, nc, cd.lambda.as_mut_slice());
-    cd.v_plus.copy_from(v_minus);
-    for r in 0..nc {
-        let l = cd.lambda[r];
-        for col in 0..model.nv {
-            cd.v_plus[col] += cd.minv_jt[(col, r)] * l;
+    // v⁺ = v⁻ + M⁻¹JᵀΛ
+    cd.v_plus.gemv_tr(1.0, &cd.jc, &cd.lambda, 0.0);
+    solve_in_place(model, &data.ltdl, cd.v_plus.column_mut(0));
+    cd.v_plus += v_minus;
+    Ok(())
+}
+
+/// The contact forces of `cd.lambda` as external forces on their joints, in `cd.fext`.
+fn forces_on_joints(model: &Model, cd: &mut ContactData, contacts: &[RigidContact]) {
+    for f in cd.fext.iter_mut() {
+        *f = Force::zero();
+    }
+    for (k, c) in contacts.iter().enumerate() {
+        let off = cd.offsets[k];
+        let l = &cd.lambda;
+        let local = match c.kind {
+            ContactKind::Point3D => Force {
+                linear: nalgebra::Vector3::new(l[off], l[off + 1], l[off + 2]),
+                angular: nalgebra::Vector3::zeros(),
+            },
+            ContactKind::Placement6D => Force {
+                linear: nalgebra::Vector3::new(l[off], l[off + 1], l[off + 2]),
+                angular: nalgebra::Vector3::new(l[off + 3], l[off + 4], l[off + 5]),
+            },
+        };
+        let fr = &model.frames[c.frame];
+        cd.fext[fr.parent] += fr.placement.act_force(&local);
+    }
+}
+
+/// Solves `Del X = B` in place for each column of `b` (nc × m) with the Cholesky factor in `cd.delassus`.
+fn delassus_solve_columns(delassus: &DMatrix<f64>, nc: usize, b: &mut DMatrix<f64>) {
+    for c in 0..b.ncols() {
+        cholesky_solve_in_place(delassus, nc, b.column_mut(c).as_mut_slice());
+    }
+}
+
+/// Given `rhs = −M⁻¹·∂R/∂x` already in `y` (nv × nv) and the constraint derivative `dc` (nc × nv), completes the
+/// KKT derivative: `∂λ = −Del⁻¹(dc + J y)` into `dl`, then `y += M⁻¹Jᵀ ∂λ`.
+fn kkt_derivative(
+    jc: &DMatrix<f64>,
+    minv_jt: &DMatrix<f64>,
+    delassus: &DMatrix<f64>,
+    nc: usize,
+    dc: &DMatrix<f64>,
+    y: &mut DMatrix<f64>,
+    dl: &mut DMatrix<f64>,
+) {
+    dl.copy_from(dc);
+    dl.gemm(1.0, jc, y, 1.0);
+    delassus_solve_columns(delassus, nc, dl);
+    dl.neg_mut();
+    y.gemm(1.0, minv_jt, dl, 1.0);
+}
+
+/// Derivatives of [`contact_dynamics`] at the point it just solved (call it first with the same arguments):
+/// `∂a/∂(q, v, τ)` into `cd.da_dq`, `cd.da_dv`, `cd.da_dtau` and `∂λ/∂(q, v, τ)` into `cd.dl_*`. Differentiating
+/// `M a + b − Jᵀλ = τ` and `J a + γ = 0` gives the KKT system
+/// `[M Jᵀ; J 0][∂a; −∂λ] = [∂τ − ∂R; −∂(J a + γ)]` with `R = RNEA(q, v, a, f_ext = λ)` at fixed `a` and `λ`,
+/// solved with the factorizations that the forward call left.
+pub fn contact_dynamics_derivatives(
+    model: &Model,
+    data: &mut Data,
+    cd: &mut ContactData,
+    contacts: &[RigidContact],
+    q: &DVector<f64>,
+    v: &DVector<f64>,
+) {
+    forces_on_joints(model, cd, contacts);
+    cd.point.copy_from(&data.ddq);
+    super::derivatives::rnea_derivatives(model, data, q, v, &cd.point, Some(&cd.fext));
+    super::factorization::inverse_from_ltdl(
+        model,
+        &data.ltdl,
+        &mut data.ddq_dq,
+        &mut data.ddq_dv,
+        &mut data.minv,
+    );
+    fill_minv_jt(data, cd);
+    // Derivatives of J a + γ at fixed a, contact by contact (LOCAL frames).
+    for (k, c) in contacts.iter().enumerate() {
+        let off = cd.offsets[k];
+        super::kinematics_derivatives::frame_acceleration_derivatives(
+            model,
+            data,
+            c.frame,
+            &mut cd.fdv_dq,
+            &mut cd.fda_dq,
+            &mut cd.fda_dv,
+        );
+        frame_jacobian(model, data, c.frame, ReferenceFrame::Local, &mut cd.jframe);
+        let [kp, kd] = c.gains;
+        let o_mf = data.o_mf[c.frame];
+        match c.kind {
+            ContactKind::Placement6D => {
+                let jl = jlog6(&c.reference.inv_compose(&o_mf));
+                for col in 0..model.nv {
+                    let jcol = cd.jframe.column(col).into_owned();
+                    let pos = jl * jcol;
+                    for r in 0..6 {
+                        cd.dc_dq[(off + r, col)] =
+                            cd.fda_dq[(r, col)] + kp * pos[r] + kd * cd.fdv_dq[(r, col)];
+                        cd.dc_dv[(off + r, col)] = cd.fda_dv[(r, col)] + kd * jcol[r];
+                    }
+                }
+            }
+            ContactKind::Point3D => {
+                // Classical acceleration a_lin + ω × v_lin, position error e = Rᵀ(p − p_ref) whose derivative is
+                // J_lin + [e]ₓ J_ang, velocity term v_lin.
+                let vf = frame_velocity(model, data, c.frame, ReferenceFrame::Local);
+                let sw = skew(&vf.angular);
+                let sv = skew(&vf.linear);
+                let e = o_mf.rotation.transpose() * (o_mf.translation - c.reference.translation);
+                let se = skew(&e);
+                for col in 0..model.nv {
+                    let jlin = cd.jframe.fixed_view::<3, 1>(0, col).into_owned();
+                    let jang = cd.jframe.fixed_view::<3, 1>(3, col).into_owned();
+                    let dvl_dq = cd.fdv_dq.fixed_view::<3, 1>(0, col).into_owned();
+                    let dw_dq = cd.fdv_dq.fixed_view::<3, 1>(3, col).into_owned();
+                    let dq = cd.fda_dq.fixed_view::<3, 1>(0, col) + sw * dvl_dq - sv * dw_dq
+                        + (jlin + se * jang) * kp
+                        + dvl_dq * kd;
+                    let dv =
+                        cd.fda_dv.fixed_view::<3, 1>(0, col) + sw * jlin - sv * jang + jlin * kd;
+                    for r in 0..3 {
+                        cd.dc_dq[(off + r, col)] = dq[r];
+                        cd.dc_dv[(off + r, col)] = dv[r];
+                    }
+                }
+            }
         }
     }
-    Ok(())
+    let nc = cd.nc;
+    // q and v: y = −M⁻¹ ∂R/∂x, then the contact correction.
+    cd.da_dq.gemm(-1.0, &data.minv, &data.dtau_dq, 0.0);
+    cd.da_dv.gemm(-1.0, &data.minv, &data.dtau_dv, 0.0);
+    kkt_derivative(
+        &cd.jc,
+        &cd.minv_jt,
+        &cd.delassus,
+        nc,
+        &cd.dc_dq,
+        &mut cd.da_dq,
+        &mut cd.dl_dq,
+    );
+    kkt_derivative(
+        &cd.jc,
+        &cd.minv_jt,
+        &cd.delassus,
+        nc,
+        &cd.dc_dv,
+        &mut cd.da_dv,
+        &mut cd.dl_dv,
+    );
+    // τ: ∂λ/∂τ = −Del⁻¹ J M⁻¹ = −Del⁻¹ (M⁻¹Jᵀ)ᵀ, ∂a/∂τ = M⁻¹ + M⁻¹Jᵀ ∂λ/∂τ.
+    cd.minv_jt.transpose_to(&mut cd.dl_dtau);
+    delassus_solve_columns(&cd.delassus, nc, &mut cd.dl_dtau);
+    cd.dl_dtau.neg_mut();
+    cd.da_dtau.copy_from(&data.minv);
+    cd.da_dtau.gemm(1.0, &cd.minv_jt, &cd.dl_dtau, 1.0);
+}
+
+/// Derivatives of [`impulse_dynamics`] at the point it just solved (call it first with the same arguments):
+/// `∂v⁺/∂q`, `∂v⁺/∂v⁻` into `cd.da_dq`, `cd.da_dv` and `∂Λ/∂q`, `∂Λ/∂v⁻` into `cd.dl_dq`, `cd.dl_dv`.
+/// Differentiating `M(q)(v⁺ − v⁻) − J(q)ᵀΛ = 0` and `J(q)(v⁺ + e v⁻) = 0`: the q-derivative needs the RNEA
+/// derivatives at zero velocity without gravity, acceleration `v⁺ − v⁻` and external forces Λ, and the derivative
+/// of the contact frames' velocity at `v⁺ + e v⁻`.
+pub fn impulse_dynamics_derivatives(
+    model: &Model,
+    data: &mut Data,
+    cd: &mut ContactData,
+    contacts: &[RigidContact],
+    q: &DVector<f64>,
+    v_minus: &DVector<f64>,
+    restitution: f64,
+) {
+    forces_on_joints(model, cd, contacts);
+    cd.point.copy_from(&cd.v_plus);
+    cd.point -= v_minus;
+    super::derivatives::rnea_derivatives_impl(
+        model,
+        data,
+        q,
+        None,
+        &cd.point,
+        Some(&cd.fext),
+        false,
+    );
+    super::factorization::inverse_from_ltdl(
+        model,
+        &data.ltdl,
+        &mut data.ddq_dq,
+        &mut data.ddq_dv,
+        &mut data.minv,
+    );
+    fill_minv_jt(data, cd);
+    cd.da_dq.gemm(-1.0, &data.minv, &data.dtau_dq, 0.0);
+    // The constraint's q-derivative: kinematics at velocity w = v⁺ + e v⁻ (placements and J do not change).
+    cd.point.copy_from(&cd.v_plus);
+    cd.point.axpy(restitution, v_minus, 1.0);
+    let zero_a = &mut data.tmp_nv;
+    zero_a.fill(0.0);
+    let za = std::mem::replace(zero_a, DVector::zeros(0));
+    super::kinematics_derivatives::forward_kinematics_derivatives(model, data, q, &cd.point, &za);
+    data.tmp_nv = za;
+    for (k, c) in contacts.iter().enumerate() {
+        let off = cd.offsets[k];
+        super::kinematics_derivatives::frame_velocity_derivatives(
+            model,
+            data,
+            c.frame,
+            ReferenceFrame::Local,
+            &mut cd.fdv_dq,
+            &mut cd.fda_dv,
+        );
+        for col in 0..model.nv {
+            for r in 0..c.kind.dim() {
+                cd.dc_dq[(off + r, col)] = cd.fdv_dq[(r, col)];
+            }
+        }
+    }
+    let nc = cd.nc;
+    kkt_derivative(
+        &cd.jc,
+        &cd.minv_jt,
+        &cd.delassus,
+        nc,
+        &cd.dc_dq,
+        &mut cd.da_dq,
+        &mut cd.dl_dq,
+    );
+    // ∂Λ/∂v⁻ = −(1 + e) Del⁻¹ J, ∂v⁺/∂v⁻ = I + M⁻¹Jᵀ ∂Λ/∂v⁻.
+    cd.dl_dv.copy_from(&cd.jc);
+    delassus_solve_columns(&cd.delassus, nc, &mut cd.dl_dv);
+    cd.dl_dv *= -(1.0 + restitution);
+    cd.da_dv.fill(0.0);
+    cd.da_dv.fill_diagonal(1.0);
+    cd.da_dv.gemm(1.0, &cd.minv_jt, &cd.dl_dv, 1.0);
 }

@@ -60,11 +60,29 @@ pub fn rnea_derivatives(
     a: &DVector<f64>,
     fext: Option<&[Force]>,
 ) {
-    rnea_impl(model, data, q, Some(v), Some(a), true);
+    rnea_derivatives_impl(model, data, q, Some(v), a, fext, true);
+}
+
+/// The RNEA derivatives with `v = None` meaning zero and gravity optional (impulse dynamics needs
+/// `∂(M(q)·a − Jᵀλ)/∂q` without velocity or gravity terms).
+pub(crate) fn rnea_derivatives_impl(
+    model: &Model,
+    data: &mut Data,
+    q: &DVector<f64>,
+    v: Option<&DVector<f64>>,
+    a: &DVector<f64>,
+    fext: Option<&[Force]>,
+    gravity: bool,
+) {
+    rnea_impl(model, data, q, v, Some(a), gravity);
     fill_joint_jacobians(model, data);
     let nj = model.njoints;
     data.ov[0] = Motion::zero();
-    data.oa_gf[0] = model.gravity.scale(-1.0);
+    data.oa_gf[0] = if gravity {
+        model.gravity.scale(-1.0)
+    } else {
+        Motion::zero()
+    };
     for i in 1..nj {
         let o = centered(data, i);
         data.ov[i] = o.act_motion(&data.v[i]);
