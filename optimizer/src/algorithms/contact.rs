@@ -159,7 +159,7 @@ fn fill_jacobians(model: &Model, data: &Data, cd: &mut ContactData, contacts: &[
 }
 
 /// The dofs that move a frame: the path from the root to its joint's last dof (empty on the universe).
-fn frame_chain<'m>(model: &'m Model, frame: usize) -> &'m [usize] {
+fn frame_chain(model: &Model, frame: usize) -> &[usize] {
     let j = model.frames[frame].parent;
     if j == 0 {
         return &[];
