@@ -9,4 +9,5 @@ pub mod algorithms;
 pub mod model;
 pub mod multibody;
 pub mod numdiff;
+pub mod ocp;
 pub mod spatial;

@@ -4,7 +4,7 @@ use crate::multibody::{JointKind, Model};
 use crate::spatial::{
     Motion, SE3, exp6, jexp6, jlog6, log6, matrix_to_quat, quat_to_matrix, random_unit_quaternion,
 };
-use nalgebra::{DMatrix, DVector, Matrix6, Vector3};
+use nalgebra::{DMatrix, DMatrixViewMut, DVector, Matrix6, Vector3};
 use rand::Rng;
 
 /// The neutral configuration: identity base, all joints at zero.
@@ -33,24 +33,29 @@ fn write_ff(m: &SE3, out: &mut [f64]) {
     out[3..7].copy_from_slice(&quat);
 }
 
-/// `q ⊕ v`: the configuration reached from `q` moving with velocity `v` for unit time, into `out`.
-pub fn integrate_into(model: &Model, q: &DVector<f64>, v: &DVector<f64>, out: &mut DVector<f64>) {
+/// `q ⊕ v` on slices (`q`, `out`: nq; `v`: nv). `out` may not alias `q`.
+pub fn integrate_slice(model: &Model, q: &[f64], v: &[f64], out: &mut [f64]) {
     for j in 1..model.njoints {
         let iq = model.idx_q[j];
         let iv = model.idx_v[j];
         match model.kinds[j] {
             JointKind::FreeFlyer => {
-                let m0 = ff_placement(&q.as_slice()[iq..iq + 7]);
+                let m0 = ff_placement(&q[iq..iq + 7]);
                 let dv = Motion::new(
                     Vector3::new(v[iv], v[iv + 1], v[iv + 2]),
                     Vector3::new(v[iv + 3], v[iv + 4], v[iv + 5]),
                 );
                 let m1 = m0.compose(&exp6(&dv));
-                write_ff(&m1, &mut out.as_mut_slice()[iq..iq + 7]);
+                write_ff(&m1, &mut out[iq..iq + 7]);
             }
             JointKind::Revolute { .. } => out[iq] = q[iq] + v[iv],
         }
     }
+}
+
+/// `q ⊕ v`: the configuration reached from `q` moving with velocity `v` for unit time, into `out`.
+pub fn integrate_into(model: &Model, q: &DVector<f64>, v: &DVector<f64>, out: &mut DVector<f64>) {
+    integrate_slice(model, q.as_slice(), v.as_slice(), out.as_mut_slice());
 }
 
 /// `q ⊕ v`.
@@ -60,6 +65,23 @@ pub fn integrate(model: &Model, q: &DVector<f64>, v: &DVector<f64>) -> DVector<f
     out
 }
 
+/// `q1 ⊖ q0` on slices (`q0`, `q1`: nq; `out`: nv).
+pub fn difference_slice(model: &Model, q0: &[f64], q1: &[f64], out: &mut [f64]) {
+    for j in 1..model.njoints {
+        let iq = model.idx_q[j];
+        let iv = model.idx_v[j];
+        match model.kinds[j] {
+            JointKind::FreeFlyer => {
+                let m0 = ff_placement(&q0[iq..iq + 7]);
+                let m1 = ff_placement(&q1[iq..iq + 7]);
+                let d = log6(&m0.inv_compose(&m1)).to_vector();
+                out[iv..iv + 6].copy_from_slice(d.as_slice());
+            }
+            JointKind::Revolute { .. } => out[iv] = q1[iq] - q0[iq],
+        }
+    }
+}
+
 /// `q1 ⊖ q0`: the velocity that takes `q0` to `q1` in unit time, into `out`.
 pub fn difference_into(
     model: &Model,
@@ -67,21 +89,7 @@ pub fn difference_into(
     q1: &DVector<f64>,
     out: &mut DVector<f64>,
 ) {
-    for j in 1..model.njoints {
-        let iq = model.idx_q[j];
-        let iv = model.idx_v[j];
-        match model.kinds[j] {
-            JointKind::FreeFlyer => {
-                let m0 = ff_placement(&q0.as_slice()[iq..iq + 7]);
-                let m1 = ff_placement(&q1.as_slice()[iq..iq + 7]);
-                let d = log6(&m0.inv_compose(&m1)).to_vector();
-                for k in 0..6 {
-                    out[iv + k] = d[k];
-                }
-            }
-            JointKind::Revolute { .. } => out[iv] = q1[iq] - q0[iq],
-        }
-    }
+    difference_slice(model, q0.as_slice(), q1.as_slice(), out.as_mut_slice());
 }
 
 /// `q1 ⊖ q0`.
@@ -140,7 +148,7 @@ pub enum Argument {
     Second,
 }
 
-fn ff_block(out: &mut DMatrix<f64>, iv: usize, b: &Matrix6<f64>) {
+fn ff_block(out: &mut DMatrixViewMut<f64>, iv: usize, b: &Matrix6<f64>) {
     out.view_mut((iv, iv), (6, 6)).copy_from(b);
 }
 
@@ -152,6 +160,23 @@ pub fn jintegrate(
     v: &DVector<f64>,
     arg: Argument,
     out: &mut DMatrix<f64>,
+) {
+    jintegrate_view(
+        model,
+        q.as_slice(),
+        v.as_slice(),
+        arg,
+        &mut out.as_view_mut(),
+    );
+}
+
+/// [`jintegrate`] on slices, into a (sub)matrix view.
+pub fn jintegrate_view(
+    model: &Model,
+    q: &[f64],
+    v: &[f64],
+    arg: Argument,
+    out: &mut DMatrixViewMut<f64>,
 ) {
     let _ = q;
     out.fill(0.0);
@@ -183,14 +208,31 @@ pub fn jdifference(
     arg: Argument,
     out: &mut DMatrix<f64>,
 ) {
+    jdifference_view(
+        model,
+        q0.as_slice(),
+        q1.as_slice(),
+        arg,
+        &mut out.as_view_mut(),
+    );
+}
+
+/// [`jdifference`] on slices, into a (sub)matrix view.
+pub fn jdifference_view(
+    model: &Model,
+    q0: &[f64],
+    q1: &[f64],
+    arg: Argument,
+    out: &mut DMatrixViewMut<f64>,
+) {
     out.fill(0.0);
     for j in 1..model.njoints {
         let iq = model.idx_q[j];
         let iv = model.idx_v[j];
         match model.kinds[j] {
             JointKind::FreeFlyer => {
-                let m0 = ff_placement(&q0.as_slice()[iq..iq + 7]);
-                let m1 = ff_placement(&q1.as_slice()[iq..iq + 7]);
+                let m0 = ff_placement(&q0[iq..iq + 7]);
+                let m1 = ff_placement(&q1[iq..iq + 7]);
                 let d = m0.inv_compose(&m1);
                 let jl = jlog6(&d);
                 let b = match arg {

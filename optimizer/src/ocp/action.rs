@@ -1,0 +1,85 @@
+//! Action models (Crocoddyl's `ActionModelAbstract`): discrete dynamics `x⁺ = f(x, u)` and a cost `l(x, u)` with
+//! their first derivatives and the Gauss–Newton second-order terms, in a Model/Data split: the model is immutable
+//! and shared, [`ActionData`] is created once per node by the model and reused by every call.
+
+use super::state::State;
+use nalgebra::{DMatrix, DVector};
+use std::any::Any;
+
+/// The per-node results every action model fills, plus the model's own workspace.
+pub struct ActionData {
+    /// `l(x, u)`.
+    pub cost: f64,
+    /// `f(x, u)` (for a terminal evaluation: x itself).
+    pub xnext: DVector<f64>,
+    /// `∂f/∂x` (ndx × ndx, tangent spaces).
+    pub fx: DMatrix<f64>,
+    /// `∂f/∂u` (ndx × nu).
+    pub fu: DMatrix<f64>,
+    /// `∂l/∂x`.
+    pub lx: DVector<f64>,
+    /// `∂l/∂u`.
+    pub lu: DVector<f64>,
+    /// `∂²l/∂x²` (Gauss–Newton).
+    pub lxx: DMatrix<f64>,
+    /// `∂²l/∂x∂u`.
+    pub lxu: DMatrix<f64>,
+    /// `∂²l/∂u²`.
+    pub luu: DMatrix<f64>,
+    /// The model's own preallocated workspace (downcast by the model that created it).
+    pub workspace: Box<dyn Any + Send + Sync>,
+}
+
+impl ActionData {
+    /// Zeroed common data with the given dimensions and workspace.
+    pub fn new(
+        nx: usize,
+        ndx: usize,
+        nu: usize,
+        workspace: Box<dyn Any + Send + Sync>,
+    ) -> ActionData {
+        ActionData {
+            cost: 0.0,
+            xnext: DVector::zeros(nx),
+            fx: DMatrix::zeros(ndx, ndx),
+            fu: DMatrix::zeros(ndx, nu),
+            lx: DVector::zeros(ndx),
+            lu: DVector::zeros(nu),
+            lxx: DMatrix::zeros(ndx, ndx),
+            lxu: DMatrix::zeros(ndx, nu),
+            luu: DMatrix::zeros(nu, nu),
+            workspace,
+        }
+    }
+
+    /// The workspace as the type the model created (panics only on a model/data mismatch, a programming error).
+    pub fn ws<T: 'static>(&mut self) -> &mut T {
+        self.workspace
+            .downcast_mut::<T>()
+            .expect("action data used with the model that created it")
+    }
+}
+
+/// A discrete-time action model.
+pub trait ActionModel: Send + Sync {
+    /// The state space.
+    fn state(&self) -> &State;
+    /// Control dimension.
+    fn nu(&self) -> usize;
+    /// Allocates this model's data.
+    fn create_data(&self) -> ActionData;
+    /// Evaluates `xnext` and `cost`. `u = None` is a terminal evaluation: the cost of x alone, `xnext = x`.
+    /// A failure of the dynamics (e.g. singular contacts) sets the cost to NaN; the solvers treat it as such.
+    fn calc(&self, data: &mut ActionData, x: &DVector<f64>, u: Option<&DVector<f64>>);
+    /// Evaluates the derivatives at the point of the last [`calc`](Self::calc) with the same arguments.
+    fn calc_diff(&self, data: &mut ActionData, x: &DVector<f64>, u: Option<&DVector<f64>>);
+    /// Control bounds `(lower, upper)`, if the model has any.
+    fn control_bounds(&self) -> Option<(&DVector<f64>, &DVector<f64>)> {
+        None
+    }
+    /// A control that keeps `x` still (for initial guesses); zero unless the model knows better.
+    fn quasi_static(&self, data: &mut ActionData, x: &DVector<f64>, u: &mut DVector<f64>) {
+        let _ = (data, x);
+        u.fill(0.0);
+    }
+}

@@ -1,0 +1,276 @@
+//! Costs as residual → activation → weighted sum (Crocoddyl's `CostModelSum` of `CostModelResidual`s).
+//!
+//! A residual `r(x, u)` with Jacobians `Rx`, `Ru`; an activation `a(r)` with gradient `a_r` and (diagonal)
+//! Hessian `a_rr`; a cost item `w·a(r(x, u))` whose derivatives are `w·Rxᵀa_r` and the Gauss–Newton
+//! `w·Rxᵀ diag(a_rr) Rx`. Items are named, weighted and can be switched on and off.
+
+mod activation;
+pub mod residuals;
+
+pub use activation::Activation;
+
+use crate::algorithms::contact::{ContactData, RigidContact};
+use crate::multibody::{Data, Model};
+use nalgebra::{DMatrix, DVector};
+use std::any::Any;
+
+/// What the residuals of a node may read after the dynamics ran: the multibody data (kinematics at x, and after
+/// `calc_diff` the Jacobians and derivative workspaces), and the contact set with its forces and their
+/// derivatives.
+pub struct Shared<'a> {
+    /// The multibody model (None for vector-space problems).
+    pub model: Option<&'a Model>,
+    /// Its data after the dynamics of this node.
+    pub data: Option<&'a Data>,
+    /// The active contacts of this node.
+    pub contacts: &'a [RigidContact],
+    /// Their forces (`lambda`) and, after `calc_diff`, `dl_dq`, `dl_dv`, `dl_dtau`.
+    pub contact_data: Option<&'a ContactData>,
+    /// Index of the first actuated velocity coordinate (6 for a free-flyer root): `u` drives `τ[offset..]`.
+    pub actuation_offset: usize,
+}
+
+impl Shared<'_> {
+    /// A context with nothing but the dimensions (vector-space problems).
+    pub fn empty() -> Shared<'static> {
+        Shared {
+            model: None,
+            data: None,
+            contacts: &[],
+            contact_data: None,
+            actuation_offset: 0,
+        }
+    }
+}
+
+/// A residual function of the state and control.
+pub trait Residual: Send + Sync {
+    /// Residual dimension.
+    fn nr(&self) -> usize;
+    /// Whether the residual depends on u (terminal nodes skip those that do).
+    fn depends_on_u(&self) -> bool {
+        false
+    }
+    /// A workspace for this residual (default: none).
+    fn create_workspace(&self) -> Box<dyn Any + Send + Sync> {
+        Box::new(())
+    }
+    /// `r(x, u)` into `r`.
+    fn calc(
+        &self,
+        r: &mut DVector<f64>,
+        ws: &mut dyn Any,
+        x: &DVector<f64>,
+        u: Option<&DVector<f64>>,
+        s: &Shared,
+    );
+    /// `Rx` (nr × ndx) and `Ru` (nr × nu), at the point of the last `calc`. Both are zeroed before the call.
+    fn calc_diff(
+        &self,
+        rx: &mut DMatrix<f64>,
+        ru: &mut DMatrix<f64>,
+        ws: &mut dyn Any,
+        x: &DVector<f64>,
+        u: Option<&DVector<f64>>,
+        s: &Shared,
+    );
+    /// A short description for `problem.json` (kind and target).
+    fn describe(&self) -> serde_json::Value {
+        serde_json::Value::Null
+    }
+}
+
+/// One weighted, named cost item.
+pub struct CostItem {
+    /// Name (unique within the sum).
+    pub name: String,
+    /// Weight `w`.
+    pub weight: f64,
+    /// Whether it counts.
+    pub active: bool,
+    /// The residual.
+    pub residual: Box<dyn Residual>,
+    /// The activation.
+    pub activation: Activation,
+}
+
+/// Data of one cost item.
+pub struct CostItemData {
+    /// Residual value.
+    pub r: DVector<f64>,
+    /// `∂r/∂x`.
+    pub rx: DMatrix<f64>,
+    /// `∂r/∂u`.
+    pub ru: DMatrix<f64>,
+    /// Activation gradient.
+    pub a_r: DVector<f64>,
+    /// Activation Hessian (diagonal).
+    pub a_rr: DVector<f64>,
+    /// Weighted cost of the item.
+    pub cost: f64,
+    /// `diag(a_rr)·Rx` scratch.
+    arr_rx: DMatrix<f64>,
+    arr_ru: DMatrix<f64>,
+    ws: Box<dyn Any + Send + Sync>,
+}
+
+/// A sum of cost items.
+#[derive(Default)]
+pub struct CostSum {
+    /// The items, in evaluation order.
+    pub items: Vec<CostItem>,
+}
+
+/// Data of a cost sum.
+pub struct CostSumData {
+    /// Per-item data.
+    pub items: Vec<CostItemData>,
+    /// Total cost.
+    pub cost: f64,
+    /// `∂l/∂x`.
+    pub lx: DVector<f64>,
+    /// `∂l/∂u`.
+    pub lu: DVector<f64>,
+    /// `∂²l/∂x²`.
+    pub lxx: DMatrix<f64>,
+    /// `∂²l/∂x∂u`.
+    pub lxu: DMatrix<f64>,
+    /// `∂²l/∂u²`.
+    pub luu: DMatrix<f64>,
+}
+
+impl CostSum {
+    /// An empty sum.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Adds an item (builder style).
+    pub fn add(
+        &mut self,
+        name: impl Into<String>,
+        residual: Box<dyn Residual>,
+        activation: Activation,
+        weight: f64,
+    ) -> &mut Self {
+        self.items.push(CostItem {
+            name: name.into(),
+            weight,
+            active: true,
+            residual,
+            activation,
+        });
+        self
+    }
+
+    /// Switches an item on or off; false if there is no such item.
+    pub fn set_active(&mut self, name: &str, active: bool) -> bool {
+        match self.items.iter_mut().find(|i| i.name == name) {
+            Some(i) => {
+                i.active = active;
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// Allocates the data for tangent dimension `ndx` and control dimension `nu`.
+    pub fn create_data(&self, ndx: usize, nu: usize) -> CostSumData {
+        CostSumData {
+            items: self
+                .items
+                .iter()
+                .map(|i| {
+                    let nr = i.residual.nr();
+                    CostItemData {
+                        r: DVector::zeros(nr),
+                        rx: DMatrix::zeros(nr, ndx),
+                        ru: DMatrix::zeros(nr, nu),
+                        a_r: DVector::zeros(nr),
+                        a_rr: DVector::zeros(nr),
+                        cost: 0.0,
+                        arr_rx: DMatrix::zeros(nr, ndx),
+                        arr_ru: DMatrix::zeros(nr, nu),
+                        ws: i.residual.create_workspace(),
+                    }
+                })
+                .collect(),
+            cost: 0.0,
+            lx: DVector::zeros(ndx),
+            lu: DVector::zeros(nu),
+            lxx: DMatrix::zeros(ndx, ndx),
+            lxu: DMatrix::zeros(ndx, nu),
+            luu: DMatrix::zeros(nu, nu),
+        }
+    }
+
+    fn counts(item: &CostItem, u: Option<&DVector<f64>>) -> bool {
+        item.active && (u.is_some() || !item.residual.depends_on_u())
+    }
+
+    /// The total cost at `(x, u)`.
+    pub fn calc(
+        &self,
+        d: &mut CostSumData,
+        x: &DVector<f64>,
+        u: Option<&DVector<f64>>,
+        s: &Shared,
+    ) -> f64 {
+        let mut total = 0.0;
+        for (item, id) in self.items.iter().zip(d.items.iter_mut()) {
+            if !Self::counts(item, u) {
+                id.cost = 0.0;
+                continue;
+            }
+            item.residual.calc(&mut id.r, id.ws.as_mut(), x, u, s);
+            id.cost = item.weight * item.activation.value(&id.r);
+            total += id.cost;
+        }
+        d.cost = total;
+        total
+    }
+
+    /// The derivatives at the point of the last [`calc`](Self::calc).
+    pub fn calc_diff(
+        &self,
+        d: &mut CostSumData,
+        x: &DVector<f64>,
+        u: Option<&DVector<f64>>,
+        s: &Shared,
+    ) {
+        d.lx.fill(0.0);
+        d.lu.fill(0.0);
+        d.lxx.fill(0.0);
+        d.lxu.fill(0.0);
+        d.luu.fill(0.0);
+        for (item, id) in self.items.iter().zip(d.items.iter_mut()) {
+            if !Self::counts(item, u) {
+                continue;
+            }
+            id.rx.fill(0.0);
+            id.ru.fill(0.0);
+            item.residual
+                .calc_diff(&mut id.rx, &mut id.ru, id.ws.as_mut(), x, u, s);
+            item.activation
+                .derivatives(&id.r, &mut id.a_r, &mut id.a_rr);
+            let w = item.weight;
+            d.lx.gemv_tr(w, &id.rx, &id.a_r, 1.0);
+            for c in 0..id.rx.ncols() {
+                for r in 0..id.rx.nrows() {
+                    id.arr_rx[(r, c)] = id.a_rr[r] * id.rx[(r, c)];
+                }
+            }
+            d.lxx.gemm_tr(w, &id.rx, &id.arr_rx, 1.0);
+            if u.is_some() && item.residual.depends_on_u() {
+                d.lu.gemv_tr(w, &id.ru, &id.a_r, 1.0);
+                for c in 0..id.ru.ncols() {
+                    for r in 0..id.ru.nrows() {
+                        id.arr_ru[(r, c)] = id.a_rr[r] * id.ru[(r, c)];
+                    }
+                }
+                d.luu.gemm_tr(w, &id.ru, &id.arr_ru, 1.0);
+                d.lxu.gemm_tr(w, &id.rx, &id.arr_ru, 1.0);
+            }
+        }
+    }
+}

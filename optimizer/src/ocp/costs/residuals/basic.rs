@@ -1,0 +1,113 @@
+//! State and control residuals.
+
+use super::super::{Residual, Shared};
+use crate::algorithms::configuration::Argument;
+use crate::ocp::state::State;
+use nalgebra::{DMatrix, DVector};
+use std::any::Any;
+
+/// `r = x ⊖ x_ref` (posture and velocity regularization on the manifold).
+pub struct ResidualState {
+    /// State space.
+    pub state: State,
+    /// Reference state.
+    pub reference: DVector<f64>,
+}
+
+struct StateWs {
+    j: DMatrix<f64>,
+}
+
+impl Residual for ResidualState {
+    fn nr(&self) -> usize {
+        self.state.ndx()
+    }
+
+    fn create_workspace(&self) -> Box<dyn Any + Send + Sync> {
+        let n = self.state.ndx();
+        Box::new(StateWs {
+            j: DMatrix::zeros(n, n),
+        })
+    }
+
+    fn calc(
+        &self,
+        r: &mut DVector<f64>,
+        _ws: &mut dyn Any,
+        x: &DVector<f64>,
+        _u: Option<&DVector<f64>>,
+        _s: &Shared,
+    ) {
+        self.state.diff(&self.reference, x, r);
+    }
+
+    fn calc_diff(
+        &self,
+        rx: &mut DMatrix<f64>,
+        _ru: &mut DMatrix<f64>,
+        ws: &mut dyn Any,
+        x: &DVector<f64>,
+        _u: Option<&DVector<f64>>,
+        _s: &Shared,
+    ) {
+        let ws = ws
+            .downcast_mut::<StateWs>()
+            .expect("workspace of ResidualState");
+        self.state
+            .jdiff(&self.reference, x, Argument::Second, &mut ws.j);
+        rx.copy_from(&ws.j);
+    }
+
+    fn describe(&self) -> serde_json::Value {
+        serde_json::json!({ "kind": "state", "reference": self.reference.as_slice() })
+    }
+}
+
+/// `r = u − u_ref`.
+pub struct ResidualControl {
+    /// Reference control.
+    pub reference: DVector<f64>,
+}
+
+impl Residual for ResidualControl {
+    fn nr(&self) -> usize {
+        self.reference.len()
+    }
+
+    fn depends_on_u(&self) -> bool {
+        true
+    }
+
+    fn calc(
+        &self,
+        r: &mut DVector<f64>,
+        _ws: &mut dyn Any,
+        _x: &DVector<f64>,
+        u: Option<&DVector<f64>>,
+        _s: &Shared,
+    ) {
+        match u {
+            Some(u) => {
+                r.copy_from(u);
+                *r -= &self.reference;
+            }
+            None => r.fill(0.0),
+        }
+    }
+
+    fn calc_diff(
+        &self,
+        _rx: &mut DMatrix<f64>,
+        ru: &mut DMatrix<f64>,
+        _ws: &mut dyn Any,
+        _x: &DVector<f64>,
+        _u: Option<&DVector<f64>>,
+        _s: &Shared,
+    ) {
+        ru.fill_with_identity();
+    }
+
+    fn describe(&self) -> serde_json::Value {
+        serde_json::json!({ "kind": "control", "reference": self.reference.as_slice() })
+    }
+}

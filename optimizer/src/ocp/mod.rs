@@ -1,0 +1,12 @@
+//! Optimal-control problems in Crocoddyl's design: states on manifolds, action models (differential contact
+//! dynamics integrated in time, impulses, linear-quadratic models for tests), residual → activation → cost sums,
+//! and the shooting problem the solvers work on.
+
+pub mod action;
+pub mod costs;
+pub mod problem;
+pub mod state;
+
+pub use action::{ActionData, ActionModel};
+pub use problem::ShootingProblem;
+pub use state::State;
