@@ -6,6 +6,7 @@
 //! allocate.
 
 pub mod algorithms;
+pub mod analysis;
 pub mod gait;
 pub mod model;
 pub mod multibody;
