@@ -12,4 +12,5 @@ pub mod model;
 pub mod multibody;
 pub mod numdiff;
 pub mod ocp;
+pub mod solvers;
 pub mod spatial;

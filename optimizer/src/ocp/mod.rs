@@ -4,6 +4,8 @@
 
 pub mod action;
 pub mod costs;
+pub mod lq;
+pub mod numdiff;
 pub mod problem;
 pub mod state;
 

@@ -1,0 +1,173 @@
+//! A box-constrained QP `min ½xᵀHx + qᵀx, lb ≤ x ≤ ub` by projected Newton (Tassa, Mansard, Todorov 2014), the
+//! inner solver of Box-FDDP's control bounds. Preallocated for a fixed dimension; solving allocates nothing.
+
+use crate::algorithms::factorization::{cholesky_in_place, cholesky_solve_in_place};
+use nalgebra::{DMatrix, DVector};
+
+/// Workspace and result of the box-QP.
+#[derive(Clone, Debug)]
+pub struct BoxQp {
+    /// Solution.
+    pub x: DVector<f64>,
+    /// Whether each coordinate is free (not held at a bound) at the solution.
+    pub free: Vec<bool>,
+    /// Inverse of the free block of H, scattered into a full n × n matrix (zero on clamped rows/columns).
+    pub hff_inv: DMatrix<f64>,
+    /// Iterations taken by the last solve.
+    pub iterations: usize,
+    g: DVector<f64>,
+    dx: DVector<f64>,
+    xt: DVector<f64>,
+    hff: DMatrix<f64>,
+    idx: Vec<usize>,
+    rhs: Vec<f64>,
+    /// Iteration limit.
+    pub max_iter: usize,
+    /// Gradient tolerance on the free set.
+    pub th_grad: f64,
+}
+
+impl BoxQp {
+    /// A solver for dimension `n`.
+    pub fn new(n: usize) -> BoxQp {
+        BoxQp {
+            x: DVector::zeros(n),
+            free: vec![true; n],
+            hff_inv: DMatrix::zeros(n, n),
+            iterations: 0,
+            g: DVector::zeros(n),
+            dx: DVector::zeros(n),
+            xt: DVector::zeros(n),
+            hff: DMatrix::zeros(n, n),
+            idx: Vec::with_capacity(n),
+            rhs: vec![0.0; n],
+            max_iter: 100,
+            th_grad: 1e-9,
+        }
+    }
+
+    fn objective(h: &DMatrix<f64>, q: &DVector<f64>, x: &DVector<f64>) -> f64 {
+        let mut s = q.dot(x);
+        for j in 0..x.len() {
+            let mut hx = 0.0;
+            for i in 0..x.len() {
+                hx += h[(i, j)] * x[i];
+            }
+            s += 0.5 * x[j] * hx;
+        }
+        s
+    }
+
+    /// Factorizes the free block of H (over `self.idx`); false if it is not positive definite.
+    fn factor_free(&mut self, h: &DMatrix<f64>) -> bool {
+        let nf = self.idx.len();
+        for (a, &i) in self.idx.iter().enumerate() {
+            for (b, &j) in self.idx.iter().enumerate() {
+                self.hff[(a, b)] = h[(i, j)];
+            }
+        }
+        cholesky_in_place(&mut self.hff, nf)
+    }
+
+    fn set_free(&mut self, lb: &DVector<f64>, ub: &DVector<f64>) {
+        let n = self.x.len();
+        self.idx.clear();
+        for i in 0..n {
+            let at_lb = self.x[i] <= lb[i] && self.g[i] > 0.0;
+            let at_ub = self.x[i] >= ub[i] && self.g[i] < 0.0;
+            self.free[i] = !(at_lb || at_ub);
+            if self.free[i] {
+                self.idx.push(i);
+            }
+        }
+    }
+
+    /// Solves from the warm start `x0`; returns false if H's free block is not positive definite.
+    pub fn solve(
+        &mut self,
+        h: &DMatrix<f64>,
+        q: &DVector<f64>,
+        lb: &DVector<f64>,
+        ub: &DVector<f64>,
+        x0: &DVector<f64>,
+    ) -> bool {
+        let n = q.len();
+        for i in 0..n {
+            self.x[i] = x0[i].clamp(lb[i], ub[i]);
+        }
+        self.iterations = 0;
+        let mut ok = true;
+        for it in 0..self.max_iter {
+            self.iterations = it + 1;
+            self.g.copy_from(q);
+            self.g.gemv(1.0, h, &self.x, 1.0);
+            self.set_free(lb, ub);
+            let gnorm: f64 = self
+                .idx
+                .iter()
+                .map(|&i| self.g[i] * self.g[i])
+                .sum::<f64>()
+                .sqrt();
+            if gnorm <= self.th_grad {
+                break;
+            }
+            if !self.factor_free(h) {
+                ok = false;
+                break;
+            }
+            // Newton step on the free set (the gradient already includes the clamped coordinates' effect).
+            let nf = self.idx.len();
+            for (a, &i) in self.idx.iter().enumerate() {
+                self.rhs[a] = -self.g[i];
+            }
+            cholesky_solve_in_place(&self.hff, nf, &mut self.rhs[..nf]);
+            self.dx.fill(0.0);
+            for (a, &i) in self.idx.iter().enumerate() {
+                self.dx[i] = self.rhs[a];
+            }
+            // Projected Armijo line search.
+            let f0 = Self::objective(h, q, &self.x);
+            let mut step = 1.0;
+            let mut accepted = false;
+            while step > 1e-10 {
+                for i in 0..n {
+                    self.xt[i] = (self.x[i] + step * self.dx[i]).clamp(lb[i], ub[i]);
+                }
+                let f1 = Self::objective(h, q, &self.xt);
+                let mut lin = 0.0;
+                for i in 0..n {
+                    lin += self.g[i] * (self.xt[i] - self.x[i]);
+                }
+                if f1 <= f0 + 0.1 * lin {
+                    accepted = true;
+                    break;
+                }
+                step *= 0.5;
+            }
+            if !accepted {
+                break;
+            }
+            std::mem::swap(&mut self.x, &mut self.xt);
+        }
+        // Final free set and the inverse of its Hessian block.
+        self.g.copy_from(q);
+        self.g.gemv(1.0, h, &self.x, 1.0);
+        self.set_free(lb, ub);
+        self.hff_inv.fill(0.0);
+        if ok && self.factor_free(h) {
+            let nf = self.idx.len();
+            for b in 0..nf {
+                for a in 0..nf {
+                    self.rhs[a] = if a == b { 1.0 } else { 0.0 };
+                }
+                cholesky_solve_in_place(&self.hff, nf, &mut self.rhs[..nf]);
+                for a in 0..nf {
+                    self.hff_inv[(self.idx[a], self.idx[b])] = self.rhs[a];
+                }
+            }
+            true
+        } else {
+            false
+        }
+    }
+}

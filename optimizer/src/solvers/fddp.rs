@@ -1,0 +1,564 @@
+//! DDP / FDDP / Box-FDDP on a [`ShootingProblem`]. All per-node buffers are allocated once in [`Solver::new`];
+//! the iterations (calc, calc_diff, Riccati sweep, rollouts) allocate nothing.
+
+use super::boxqp::BoxQp;
+use super::observers::Observer;
+use super::{IterationInfo, Settings, SolveResult, SolverKind, Status, Timings};
+use crate::ocp::ShootingProblem;
+use nalgebra::{Cholesky, DMatrix, DVector};
+use std::time::Instant;
+
+struct BoxScratch {
+    lb: DVector<f64>,
+    ub: DVector<f64>,
+    warm: DVector<f64>,
+    qxu_t: DMatrix<f64>,
+}
+
+/// The solver state: current iterate, trial iterate, gaps, value function and gains of every node.
+pub struct Solver {
+    /// Algorithm.
+    pub kind: SolverKind,
+    /// Settings.
+    pub settings: Settings,
+    /// States (T + 1).
+    pub xs: Vec<DVector<f64>>,
+    /// Controls (T).
+    pub us: Vec<DVector<f64>>,
+    /// Feed-forward terms `k` of the last backward pass (`u = u* − α k − K (x ⊖ x*)`).
+    pub k: Vec<DVector<f64>>,
+    /// Feedback gains `K` of the last backward pass (nu × ndx).
+    pub gains: Vec<DMatrix<f64>>,
+    /// Gaps `f_t` (`f_0 = x0 ⊖ x_0`, `f_{t+1} = f(x_t, u_t) ⊖ x_{t+1}`).
+    pub fs: Vec<DVector<f64>>,
+    /// Value-function gradients.
+    pub vx: Vec<DVector<f64>>,
+    /// Value-function Hessians.
+    pub vxx: Vec<DMatrix<f64>>,
+    /// `Qu` of every node.
+    pub qu: Vec<DVector<f64>>,
+    /// `Quu` of every node (regularized).
+    pub quu: Vec<DMatrix<f64>>,
+    /// Whether the current iterate is dynamically feasible.
+    pub is_feasible: bool,
+    /// Current cost.
+    pub cost: f64,
+    /// Current regularization.
+    pub preg: f64,
+    /// Current stopping criterion.
+    pub stop: f64,
+    xs_try: Vec<DVector<f64>>,
+    us_try: Vec<DVector<f64>>,
+    dx: Vec<DVector<f64>>,
+    qx: Vec<DVector<f64>>,
+    qxx: Vec<DMatrix<f64>>,
+    qxu: Vec<DMatrix<f64>>,
+    fxt_vxx: DMatrix<f64>,
+    fut_vxx: Vec<DMatrix<f64>>,
+    quu_k: Vec<DVector<f64>>,
+    tmp_ndx: DVector<f64>,
+    xnext: DVector<f64>,
+    chol: Vec<DMatrix<f64>>,
+    boxqp: Vec<BoxQp>,
+    box_scratch: Vec<BoxScratch>,
+    lb: Vec<DVector<f64>>,
+    ub: Vec<DVector<f64>>,
+    dg: f64,
+    dq: f64,
+    timings: Timings,
+}
+
+impl Solver {
+    /// Allocates a solver for `problem`.
+    pub fn new(problem: &ShootingProblem, kind: SolverKind) -> Solver {
+        let t = problem.horizon();
+        let state = problem.terminal.state().clone();
+        let (nx, ndx) = (state.nx(), state.ndx());
+        let nus: Vec<usize> = problem.running.iter().map(|m| m.nu()).collect();
+        let vx = |n| (0..n).map(|_| DVector::zeros(ndx)).collect::<Vec<_>>();
+        let xs: Vec<DVector<f64>> = (0..=t).map(|_| problem.x0.clone()).collect();
+        Solver {
+            kind,
+            settings: Settings::default(),
+            xs: xs.clone(),
+            us: nus.iter().map(|&n| DVector::zeros(n)).collect(),
+            k: nus.iter().map(|&n| DVector::zeros(n)).collect(),
+            gains: nus.iter().map(|&n| DMatrix::zeros(n, ndx)).collect(),
+            fs: vx(t + 1),
+            vx: vx(t + 1),
+            vxx: (0..=t).map(|_| DMatrix::zeros(ndx, ndx)).collect(),
+            qu: nus.iter().map(|&n| DVector::zeros(n)).collect(),
+            quu: nus.iter().map(|&n| DMatrix::zeros(n, n)).collect(),
+            is_feasible: false,
+            cost: f64::INFINITY,
+            preg: 0.0,
+            stop: f64::INFINITY,
+            xs_try: xs,
+            us_try: nus.iter().map(|&n| DVector::zeros(n)).collect(),
+            dx: vx(t + 1),
+            qx: vx(t),
+            qxx: (0..t).map(|_| DMatrix::zeros(ndx, ndx)).collect(),
+            qxu: nus.iter().map(|&n| DMatrix::zeros(ndx, n)).collect(),
+            fxt_vxx: DMatrix::zeros(ndx, ndx),
+            fut_vxx: nus.iter().map(|&n| DMatrix::zeros(n, ndx)).collect(),
+            quu_k: nus.iter().map(|&n| DVector::zeros(n)).collect(),
+            tmp_ndx: DVector::zeros(ndx),
+            xnext: DVector::zeros(nx),
+            chol: nus.iter().map(|&n| DMatrix::zeros(n, n)).collect(),
+            boxqp: nus.iter().map(|&n| BoxQp::new(n)).collect(),
+            box_scratch: nus
+                .iter()
+                .map(|&n| BoxScratch {
+                    lb: DVector::zeros(n),
+                    ub: DVector::zeros(n),
+                    warm: DVector::zeros(n),
+                    qxu_t: DMatrix::zeros(n, ndx),
+                })
+                .collect(),
+            lb: problem
+                .running
+                .iter()
+                .map(|m| {
+                    m.control_bounds()
+                        .map(|b| b.0.clone())
+                        .unwrap_or_else(|| DVector::from_element(m.nu(), f64::NEG_INFINITY))
+                })
+                .collect(),
+            ub: problem
+                .running
+                .iter()
+                .map(|m| {
+                    m.control_bounds()
+                        .map(|b| b.1.clone())
+                        .unwrap_or_else(|| DVector::from_element(m.nu(), f64::INFINITY))
+                })
+                .collect(),
+            dg: 0.0,
+            dq: 0.0,
+            timings: Timings::default(),
+        }
+    }
+
+    /// Sets the initial guess (missing entries: x0 repeated, zero controls); `is_feasible` if `xs` is a rollout.
+    pub fn set_candidate(
+        &mut self,
+        xs: Option<&[DVector<f64>]>,
+        us: Option<&[DVector<f64>]>,
+        is_feasible: bool,
+    ) {
+        if let Some(xs) = xs {
+            for (a, b) in self.xs.iter_mut().zip(xs) {
+                a.copy_from(b);
+            }
+        }
+        if let Some(us) = us {
+            for (a, b) in self.us.iter_mut().zip(us) {
+                a.copy_from(b);
+            }
+        }
+        self.is_feasible = is_feasible;
+    }
+
+    fn gaps(&mut self, p: &ShootingProblem) -> f64 {
+        let state = p.terminal.state();
+        state.diff(&self.xs[0], &p.x0, &mut self.fs[0]);
+        for t in 0..p.horizon() {
+            state.diff(
+                &self.xs[t + 1],
+                &p.running_data[t].xnext,
+                &mut self.fs[t + 1],
+            );
+        }
+        if self.is_feasible {
+            for f in self.fs.iter_mut() {
+                f.fill(0.0);
+            }
+        }
+        self.fs.iter().map(|f| f.amax()).fold(0.0, f64::max)
+    }
+
+    /// Riccati sweep; false on a non-positive-definite `Quu` or non-finite values.
+    fn backward_pass(&mut self, p: &ShootingProblem) -> bool {
+        let t_end = p.horizon();
+        let td = &p.terminal_data;
+        self.vxx[t_end].copy_from(&td.lxx);
+        self.vx[t_end].copy_from(&td.lx);
+        for i in 0..self.vxx[t_end].nrows() {
+            self.vxx[t_end][(i, i)] += self.preg;
+        }
+        if !self.is_feasible {
+            let (vx, vxx, fs) = (&mut self.vx[t_end], &self.vxx[t_end], &self.fs[t_end]);
+            vx.gemv(1.0, vxx, fs, 1.0);
+        }
+        for t in (0..t_end).rev() {
+            let d = &p.running_data[t];
+            let (vx_next, vxx_next) = (&self.vx[t + 1], &self.vxx[t + 1]);
+            // Q-function expansion.
+            self.fxt_vxx.gemm_tr(1.0, &d.fx, vxx_next, 0.0);
+            self.qxx[t].copy_from(&d.lxx);
+            self.qxx[t].gemm(1.0, &self.fxt_vxx, &d.fx, 1.0);
+            self.qx[t].copy_from(&d.lx);
+            self.qx[t].gemv_tr(1.0, &d.fx, vx_next, 1.0);
+            let nu = d.fu.ncols();
+            if nu > 0 {
+                self.fut_vxx[t].gemm_tr(1.0, &d.fu, vxx_next, 0.0);
+                self.quu[t].copy_from(&d.luu);
+                self.quu[t].gemm(1.0, &self.fut_vxx[t], &d.fu, 1.0);
+                self.qxu[t].copy_from(&d.lxu);
+                self.qxu[t].gemm(1.0, &self.fxt_vxx, &d.fu, 1.0);
+                self.qu[t].copy_from(&d.lu);
+                self.qu[t].gemv_tr(1.0, &d.fu, vx_next, 1.0);
+                for i in 0..nu {
+                    self.quu[t][(i, i)] += self.preg;
+                }
+                if !self.compute_gains(t) {
+                    return false;
+                }
+                // V = Q − ½ kᵀ... : Vx = Qx − Kᵀ Qu, Vxx = Qxx − Qxu K.
+                self.vx[t].copy_from(&self.qx[t]);
+                self.vx[t].gemv_tr(-1.0, &self.gains[t], &self.qu[t], 1.0);
+                self.vxx[t].copy_from(&self.qxx[t]);
+                self.vxx[t].gemm(-1.0, &self.qxu[t], &self.gains[t], 1.0);
+            } else {
+                self.vx[t].copy_from(&self.qx[t]);
+                self.vxx[t].copy_from(&self.qxx[t]);
+            }
+            // Symmetrize and regularize.
+            let n = self.vxx[t].nrows();
+            for i in 0..n {
+                for j in 0..i {
+                    let s = 0.5 * (self.vxx[t][(i, j)] + self.vxx[t][(j, i)]);
+                    self.vxx[t][(i, j)] = s;
+                    self.vxx[t][(j, i)] = s;
+                }
+                self.vxx[t][(i, i)] += self.preg;
+            }
+            if !self.is_feasible {
+                let (vx, vxx, fs) = (&mut self.vx[t], &self.vxx[t], &self.fs[t]);
+                vx.gemv(1.0, vxx, fs, 1.0);
+            }
+            if !self.vx[t].iter().all(|v| v.is_finite()) || !self.vxx[t][(0, 0)].is_finite() {
+                return false;
+            }
+        }
+        true
+    }
+
+    /// `k = Quu⁻¹ Qu`, `K = Quu⁻¹ Qxuᵀ` (or their box-QP versions).
+    fn compute_gains(&mut self, t: usize) -> bool {
+        // Box-QP gains once the iterate is feasible (before that, the bounds of a rollout that does not exist yet
+        // mean little; the forward pass clamps anyway), as Crocoddyl's Box-FDDP does.
+        if self.kind == SolverKind::BoxFddp && self.is_feasible {
+            return self.compute_box_gains(t);
+        }
+        self.chol[t].copy_from(&self.quu[t]);
+        let m = std::mem::replace(&mut self.chol[t], DMatrix::zeros(0, 0));
+        let Some(c) = Cholesky::new(m) else {
+            self.chol[t] = self.quu[t].clone();
+            return false;
+        };
+        self.k[t].copy_from(&self.qu[t]);
+        c.solve_mut(&mut self.k[t]);
+        self.qxu[t].transpose_to(&mut self.gains[t]);
+        c.solve_mut(&mut self.gains[t]);
+        self.chol[t] = c.unpack();
+        true
+    }
+
+    fn compute_box_gains(&mut self, t: usize) -> bool {
+        let nu = self.us[t].len();
+        // Bounds on the step δu = −k: lb − u ≤ δu ≤ ub − u; warm start from the previous step.
+        let sc = &mut self.box_scratch[t];
+        for i in 0..nu {
+            sc.lb[i] = self.lb[t][i] - self.us[t][i];
+            sc.ub[i] = self.ub[t][i] - self.us[t][i];
+            sc.warm[i] = -self.k[t][i].clamp(-sc.ub[i], -sc.lb[i]);
+        }
+        let qp = &mut self.boxqp[t];
+        if !qp.solve(&self.quu[t], &self.qu[t], &sc.lb, &sc.ub, &sc.warm) {
+            return false;
+        }
+        self.k[t].copy_from(&qp.x);
+        self.k[t].neg_mut();
+        self.qxu[t].transpose_to(&mut sc.qxu_t);
+        self.gains[t].gemm(1.0, &qp.hff_inv, &sc.qxu_t, 0.0);
+        // Clamped directions do not count in the stopping criterion.
+        for i in 0..nu {
+            if !qp.free[i] {
+                self.qu[t][i] = 0.0;
+            }
+        }
+        true
+    }
+
+    fn update_expected_improvement(&mut self, p: &ShootingProblem) {
+        self.dg = 0.0;
+        self.dq = 0.0;
+        let t_end = p.horizon();
+        if !self.is_feasible {
+            self.tmp_ndx
+                .gemv(1.0, &self.vxx[t_end], &self.fs[t_end], 0.0);
+            self.dg -= self.vx[t_end].dot(&self.fs[t_end]);
+            self.dq += self.fs[t_end].dot(&self.tmp_ndx);
+        }
+        for t in 0..t_end {
+            if !self.us[t].is_empty() {
+                self.quu_k[t].gemv(1.0, &self.quu[t], &self.k[t], 0.0);
+                self.dg += self.qu[t].dot(&self.k[t]);
+                self.dq -= self.k[t].dot(&self.quu_k[t]);
+            }
+            if !self.is_feasible {
+                self.tmp_ndx.gemv(1.0, &self.vxx[t], &self.fs[t], 0.0);
+                self.dg -= self.vx[t].dot(&self.fs[t]);
+                self.dq += self.fs[t].dot(&self.tmp_ndx);
+            }
+        }
+    }
+
+    /// `[d1, d2]` of the expected improvement `α(d1 + ½α d2)` after a trial step.
+    fn expected_improvement(&mut self, p: &ShootingProblem) -> [f64; 2] {
+        let mut dv = 0.0;
+        if !self.is_feasible && self.kind != SolverKind::Ddp {
+            let state = p.terminal.state();
+            for t in 0..=p.horizon() {
+                state.diff(&self.xs_try[t], &self.xs[t], &mut self.dx[t]);
+                self.tmp_ndx.gemv(1.0, &self.vxx[t], &self.dx[t], 0.0);
+                dv -= self.fs[t].dot(&self.tmp_ndx);
+            }
+        }
+        [self.dg + dv, self.dq - 2.0 * dv]
+    }
+
+    /// Rollout along the current direction with step `alpha`; returns the trial cost (NaN on failure).
+    fn try_step(&mut self, p: &mut ShootingProblem, alpha: f64) -> f64 {
+        let t0 = Instant::now();
+        let state = p.terminal.state().clone();
+        let gap_scale = if self.kind == SolverKind::Ddp {
+            0.0
+        } else {
+            alpha - 1.0
+        };
+        let mut cost = 0.0;
+        let mut calc_time = 0.0;
+        self.xnext.copy_from(&p.x0);
+        for t in 0..=p.horizon() {
+            if gap_scale == 0.0 || self.is_feasible {
+                self.xs_try[t].copy_from(&self.xnext);
+            } else {
+                self.tmp_ndx.copy_from(&self.fs[t]);
+                self.tmp_ndx *= gap_scale;
+                state.integrate(&self.xnext, &self.tmp_ndx, &mut self.xs_try[t]);
+            }
+            if t == p.horizon() {
+                break;
+            }
+            state.diff(&self.xs[t], &self.xs_try[t], &mut self.dx[t]);
+            let u = &mut self.us_try[t];
+            u.copy_from(&self.us[t]);
+            u.axpy(-alpha, &self.k[t], 1.0);
+            u.gemv(-1.0, &self.gains[t], &self.dx[t], 1.0);
+            if self.kind == SolverKind::BoxFddp {
+                for i in 0..u.len() {
+                    u[i] = u[i].clamp(self.lb[t][i], self.ub[t][i]);
+                }
+            }
+            let tc = Instant::now();
+            p.running[t].calc(
+                &mut p.running_data[t],
+                &self.xs_try[t],
+                Some(&self.us_try[t]),
+            );
+            calc_time += tc.elapsed().as_secs_f64();
+            let d = &p.running_data[t];
+            cost += d.cost;
+            if !d.cost.is_finite() || !d.xnext.iter().all(|v| v.is_finite()) {
+                self.timings.calc += calc_time;
+                self.timings.forward += t0.elapsed().as_secs_f64() - calc_time;
+                return f64::NAN;
+            }
+            self.xnext.copy_from(&d.xnext);
+        }
+        let tc = Instant::now();
+        let t_end = p.horizon();
+        p.terminal
+            .calc(&mut p.terminal_data, &self.xs_try[t_end], None);
+        calc_time += tc.elapsed().as_secs_f64();
+        cost += p.terminal_data.cost;
+        self.timings.calc += calc_time;
+        self.timings.forward += t0.elapsed().as_secs_f64() - calc_time;
+        cost
+    }
+
+    fn increase_reg(&mut self) {
+        // From zero (exact Newton steps requested), restart at the smallest positive regularization.
+        let floor = if self.settings.reg_min > 0.0 {
+            self.settings.reg_min
+        } else {
+            1e-9
+        };
+        self.preg = (self.preg * self.settings.reg_factor)
+            .max(floor)
+            .min(self.settings.reg_max);
+    }
+
+    fn decrease_reg(&mut self) {
+        self.preg = (self.preg / self.settings.reg_factor).max(self.settings.reg_min);
+    }
+
+    /// Solves from the current candidate (see [`set_candidate`](Self::set_candidate)), telling `observers` about
+    /// each iteration. Failure is a status, never a panic; the iterate kept is the last accepted one.
+    pub fn solve(
+        &mut self,
+        p: &mut ShootingProblem,
+        observers: &mut [&mut dyn Observer],
+    ) -> SolveResult {
+        let start = Instant::now();
+        self.timings = Timings::default();
+        self.preg = self.settings.reg_init;
+        let mut status = Status::MaxIterations;
+        let mut iterations = 0;
+        // Evaluate the initial guess.
+        let tc = Instant::now();
+        self.cost = p.calc(&self.xs, &self.us);
+        self.timings.calc += tc.elapsed().as_secs_f64();
+        let mut ffeas = 0.0;
+        let mut recalc = true;
+        if !self.cost.is_finite() {
+            return self.result(Status::NumericalFailure, 0, ffeas, start);
+        }
+        'outer: for iter in 0..self.settings.max_iter {
+            iterations = iter + 1;
+            // Direction, raising the regularization until the backward pass succeeds.
+            loop {
+                if recalc {
+                    let tc = Instant::now();
+                    p.calc_diff(&self.xs, &self.us);
+                    self.timings.calc_diff += tc.elapsed().as_secs_f64();
+                    ffeas = self.gaps(p);
+                }
+                let tb = Instant::now();
+                let ok = self.backward_pass(p);
+                self.timings.backward += tb.elapsed().as_secs_f64();
+                if ok {
+                    break;
+                }
+                recalc = false;
+                if self.preg >= self.settings.reg_max {
+                    status = Status::NumericalFailure;
+                    break 'outer;
+                }
+                self.increase_reg();
+            }
+            self.stop = self.qu.iter().map(|q| q.norm_squared()).sum();
+            self.update_expected_improvement(p);
+            let mut info = IterationInfo {
+                iter,
+                preg: self.preg,
+                ffeas,
+                stop: self.stop,
+                ..Default::default()
+            };
+            let alphas = self.settings.alphas.clone();
+            let mut accepted = false;
+            for &alpha in &alphas {
+                info.step = alpha;
+                let cost_try = self.try_step(p, alpha);
+                if !cost_try.is_finite() {
+                    continue;
+                }
+                let dv = self.cost - cost_try;
+                let [d1, d2] = self.expected_improvement(p);
+                let dv_exp = alpha * (d1 + 0.5 * alpha * d2);
+                info.grad = d1;
+                info.dv = dv;
+                info.dv_exp = dv_exp;
+                let ok = if dv_exp >= 0.0 {
+                    d1 < self.settings.th_grad || dv > self.settings.th_acceptstep * dv_exp
+                } else {
+                    // Only while gaps remain: a small cost increase is allowed for closing them.
+                    !self.is_feasible && dv > self.settings.th_acceptnegstep * dv_exp
+                };
+                if ok {
+                    let feasible = self.is_feasible || alpha == 1.0;
+                    std::mem::swap(&mut self.xs, &mut self.xs_try);
+                    std::mem::swap(&mut self.us, &mut self.us_try);
+                    self.is_feasible = feasible;
+                    self.cost = cost_try;
+                    accepted = true;
+                    break;
+                }
+            }
+            recalc = accepted;
+            info.accepted = accepted;
+            info.cost = self.cost;
+            if !accepted {
+                // The problem data hold the last trial: re-evaluate the current iterate before derivatives.
+                let tc = Instant::now();
+                p.calc(&self.xs, &self.us);
+                self.timings.calc += tc.elapsed().as_secs_f64();
+                recalc = true;
+            }
+            if info.step > self.settings.th_stepdec {
+                self.decrease_reg();
+            }
+            let mut stop_now = false;
+            if info.step <= self.settings.th_stepinc {
+                self.increase_reg();
+                if self.preg >= self.settings.reg_max {
+                    status = Status::StepTooSmall;
+                    stop_now = true;
+                }
+            }
+            for o in observers.iter_mut() {
+                if !o.on_iteration(&info) {
+                    status = Status::Stopped;
+                    stop_now = true;
+                }
+            }
+            if stop_now {
+                break;
+            }
+            if self.is_feasible && self.stop < self.settings.th_stop {
+                status = Status::Converged;
+                break;
+            }
+        }
+        if status == Status::MaxIterations && iterations == 0 {
+            status = Status::NumericalFailure;
+        }
+        // Gaps of the final iterate.
+        p.calc(&self.xs, &self.us);
+        let state = p.terminal.state();
+        let mut ff = 0.0f64;
+        state.diff(&self.xs[0], &p.x0, &mut self.fs[0]);
+        ff = ff.max(self.fs[0].amax());
+        for t in 0..p.horizon() {
+            state.diff(
+                &self.xs[t + 1],
+                &p.running_data[t].xnext,
+                &mut self.fs[t + 1],
+            );
+            ff = ff.max(self.fs[t + 1].amax());
+        }
+        self.result(status, iterations, ff, start)
+    }
+
+    fn result(
+        &mut self,
+        status: Status,
+        iterations: usize,
+        ffeas: f64,
+        start: Instant,
+    ) -> SolveResult {
+        self.timings.total = start.elapsed().as_secs_f64();
+        SolveResult {
+            status,
+            iterations,
+            cost: self.cost,
+            stop: self.stop,
+            ffeas,
+            feasible: self.is_feasible,
+            timings: self.timings.clone(),
+        }
+    }
+}
