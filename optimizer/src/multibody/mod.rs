@@ -165,9 +165,9 @@ impl Model {
         })
     }
 
-    /// Total mass.
+    /// Total mass of the moving bodies (the universe's, a fixed base, excluded, as in Pinocchio).
     pub fn total_mass(&self) -> f64 {
-        self.inertias.iter().map(|i| i.mass).sum()
+        self.inertias.iter().skip(1).map(|i| i.mass).sum()
     }
 
     /// Whether the root joint is a free-flyer.

@@ -57,7 +57,16 @@ impl Model {
             file: file.into(),
             message: e.to_string(),
         })?;
-        build(&robot, file)
+        build(&robot, file, true)
+    }
+
+    /// Builds a fixed-base model (the root link welded to the world) from URDF text.
+    pub fn from_urdf_str_fixed_base(text: &str, file: &str) -> Result<Model, UrdfError> {
+        let robot = urdf_rs::read_from_string(text).map_err(|e| UrdfError::Parse {
+            file: file.into(),
+            message: e.to_string(),
+        })?;
+        build(&robot, file, false)
     }
 }
 
@@ -126,7 +135,11 @@ fn link_inertia(link: &urdf_rs::Link, file: &str) -> Result<Inertia, UrdfError> 
     ))
 }
 
-fn build(robot: &urdf_rs::Robot, file: &str) -> Result<Model, UrdfError> {
+fn visited_fixed(robot: &urdf_rs::Robot) -> Vec<bool> {
+    vec![false; robot.links.len()]
+}
+
+fn build(robot: &urdf_rs::Robot, file: &str, free_flyer: bool) -> Result<Model, UrdfError> {
     let invalid = |element: String, message: String| UrdfError::Invalid {
         file: file.into(),
         element,
@@ -212,6 +225,34 @@ fn build(robot: &urdf_rs::Robot, file: &str) -> Result<Model, UrdfError> {
         velocity: vec![],
         effort: vec![],
     };
+    if !free_flyer {
+        visit(
+            robot,
+            file,
+            &children,
+            &mut visited_fixed(robot),
+            &mut b,
+            root,
+            0,
+            SE3::identity(),
+        )?;
+        let limits = JointLimits {
+            lower: DVector::from_vec(b.lower),
+            upper: DVector::from_vec(b.upper),
+            velocity: DVector::from_vec(b.velocity),
+            effort: DVector::from_vec(b.effort),
+        };
+        return Ok(Model::assemble(
+            robot.name.clone(),
+            b.names,
+            b.parents,
+            b.placements,
+            b.kinds,
+            b.inertias,
+            b.frames,
+            limits,
+        ));
+    }
     // The free-flyer root.
     b.names.push("root_joint".into());
     b.parents.push(0);

@@ -3,7 +3,9 @@
 //! and the shooting problem the solvers work on.
 
 pub mod action;
+pub mod contact_fwd;
 pub mod costs;
+pub mod integrated;
 pub mod lq;
 pub mod numdiff;
 pub mod problem;
