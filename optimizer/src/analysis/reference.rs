@@ -615,6 +615,11 @@ impl GaitReference {
         Self::load(&default_path(repo_root))
     }
 
+    /// The condensed file as committed when this crate was built (compiled in, so it needs no file at run time).
+    pub fn embedded() -> Result<Self, AnalysisError> {
+        Self::from_toml(EMBEDDED, DEFAULT_REFERENCE_PATH)
+    }
+
     /// Writes the condensed file (creating its folder).
     pub fn write(&self, path: &Path) -> Result<(), AnalysisError> {
         let text = self.to_toml()?;
@@ -649,6 +654,9 @@ impl ReferenceDataset {
 pub fn default_path(repo_root: &Path) -> PathBuf {
     repo_root.join(DEFAULT_REFERENCE_PATH)
 }
+
+/// The committed condensed file (`models/reference/gait_reference.toml` of the workspace).
+const EMBEDDED: &str = include_str!("../../../models/reference/gait_reference.toml");
 
 const CONDENSED_CREDIT: &str = "Condensed by gaitopt (optimizer/src/analysis/reference.rs) from \
 ../shared/reference/derived/gait_cycle_normalized_angles.csv and rom_and_spatiotemporal_per_cycle.csv, which were \
