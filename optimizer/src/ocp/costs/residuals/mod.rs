@@ -1,5 +1,12 @@
 //! Residuals of the state, the control, the multibody kinematics and the contact forces.
 
 mod basic;
+mod contact;
+mod multibody;
 
 pub use basic::{ResidualControl, ResidualState};
+pub use contact::{ResidualContactForce, ResidualContactFrictionCone};
+pub use multibody::{
+    MotionPart, ResidualComPosition, ResidualFramePlacement, ResidualFrameTranslation,
+    ResidualFrameVelocity,
+};

@@ -1,0 +1,304 @@
+//! Residuals of the contact forces: the force (or wrench) of one contact, and its linearized friction cone.
+//!
+//! Both read the node's contact set and [`ContactData`](crate::algorithms::contact::ContactData) through
+//! [`Shared`]: `lambda` in `calc`, and `dl_dq`, `dl_dv`, `dl_dtau` in `calc_diff`. The control drives
+//! `τ[actuation_offset..]`, so `∂λ/∂u` is the block `dl_dtau[:, offset..]`. Forces are those the environment applies
+//! on the body, in the contact frame (Pinocchio's LOCAL convention), the contact normal being the frame's z axis.
+
+use super::super::{Residual, Shared};
+use crate::algorithms::contact::{ContactData, ContactKind};
+use nalgebra::{DMatrix, DVector};
+use std::any::Any;
+
+/// The contact data and the row offset and dimension of contact `k` (a contact residual on a node without that
+/// contact is a programming error of the problem's construction).
+fn contact_rows<'a>(s: &'a Shared, k: usize, who: &str) -> (&'a ContactData, usize, usize) {
+    let cd = s
+        .contact_data
+        .unwrap_or_else(|| panic!("{who}: the node has no contact data"));
+    let c = s.contacts.get(k).unwrap_or_else(|| {
+        panic!(
+            "{who}: contact {k} is not in the node's contact list ({} contacts)",
+            s.contacts.len()
+        )
+    });
+    (cd, cd.offsets[k], c.kind.dim())
+}
+
+/// `Rx = A·[∂λ_k/∂q, ∂λ_k/∂v]` and `Ru = A·∂λ_k/∂τ[:, offset..]`, with `A` (nr × m) acting on the first m rows of
+/// contact k's force (m ≤ its dimension).
+fn chain_force_derivatives(
+    a: &DMatrix<f64>,
+    cd: &ContactData,
+    off: usize,
+    offset: usize,
+    rx: &mut DMatrix<f64>,
+    ru: &mut DMatrix<f64>,
+) {
+    let nv = cd.dl_dq.ncols();
+    let (nr, m) = a.shape();
+    for c in 0..nv {
+        for r in 0..nr {
+            let (mut sq, mut sv) = (0.0, 0.0);
+            for j in 0..m {
+                let w = a[(r, j)];
+                if w != 0.0 {
+                    sq += w * cd.dl_dq[(off + j, c)];
+                    sv += w * cd.dl_dv[(off + j, c)];
+                }
+            }
+            rx[(r, c)] = sq;
+            rx[(r, nv + c)] = sv;
+        }
+    }
+    for c in 0..ru.ncols() {
+        for r in 0..nr {
+            let mut su = 0.0;
+            for j in 0..m {
+                let w = a[(r, j)];
+                if w != 0.0 {
+                    su += w * cd.dl_dtau[(off + j, offset + c)];
+                }
+            }
+            ru[(r, c)] = su;
+        }
+    }
+}
+
+/// `r = λ_k − λ_ref`: the force (3D contact) or wrench `[f; n]` (6D contact) of the node's contact `k`, in its
+/// contact frame. `Rx` and `Ru` are the rows of `∂λ/∂(q, v)` and `∂λ/∂τ[:, offset..]`.
+pub struct ResidualContactForce {
+    /// Index of the contact in the node's contact list.
+    pub contact: usize,
+    /// Target force (3 rows) or wrench (6 rows); its length must be the contact's dimension.
+    pub reference: DVector<f64>,
+    /// `∂r/∂λ_k = I`, kept as a matrix for the shared chain rule.
+    identity: DMatrix<f64>,
+}
+
+impl ResidualContactForce {
+    /// A force residual of contact `contact` towards `reference` (length 3 for a point contact, 6 for a
+    /// placement contact).
+    pub fn new(contact: usize, reference: DVector<f64>) -> Self {
+        assert!(
+            reference.len() == 3 || reference.len() == 6,
+            "a contact force has 3 or 6 components"
+        );
+        let n = reference.len();
+        Self {
+            contact,
+            reference,
+            identity: DMatrix::identity(n, n),
+        }
+    }
+
+    /// A residual of contact `contact` of `kind` towards zero (plain force regularization).
+    pub fn zero(contact: usize, kind: ContactKind) -> Self {
+        Self::new(contact, DVector::zeros(kind.dim()))
+    }
+}
+
+impl Residual for ResidualContactForce {
+    fn nr(&self) -> usize {
+        self.reference.len()
+    }
+
+    fn depends_on_u(&self) -> bool {
+        true
+    }
+
+    fn calc(
+        &self,
+        r: &mut DVector<f64>,
+        _ws: &mut dyn Any,
+        _x: &DVector<f64>,
+        _u: Option<&DVector<f64>>,
+        s: &Shared,
+    ) {
+        let (cd, off, dim) = contact_rows(s, self.contact, "ResidualContactForce");
+        assert_eq!(
+            dim,
+            self.reference.len(),
+            "ResidualContactForce: contact {} has dimension {dim}",
+            self.contact
+        );
+        for k in 0..dim {
+            r[k] = cd.lambda[off + k] - self.reference[k];
+        }
+    }
+
+    fn calc_diff(
+        &self,
+        rx: &mut DMatrix<f64>,
+        ru: &mut DMatrix<f64>,
+        _ws: &mut dyn Any,
+        _x: &DVector<f64>,
+        _u: Option<&DVector<f64>>,
+        s: &Shared,
+    ) {
+        let (cd, off, _) = contact_rows(s, self.contact, "ResidualContactForce");
+        chain_force_derivatives(&self.identity, cd, off, s.actuation_offset, rx, ru);
+    }
+
+    fn describe(&self) -> serde_json::Value {
+        serde_json::json!({
+            "kind": "contact_force",
+            "contact": self.contact,
+            "reference": self.reference.as_slice(),
+        })
+    }
+}
+
+/// `r = A·λ_k ≥ 0`: the linearized Coulomb cone of contact `k`, for [`Activation::lower_barrier`] at 0.
+///
+/// With the normal force `f_n = λ_z`, the tangential force `f_t = (λ_x, λ_y)` and facet directions
+/// `d_i = (cos 2πi/n, sin 2πi/n)`, the rows are `μ'·f_n − d_i·f_t` for `i < n`, then `f_n` (unilaterality), then,
+/// for a 6D sole contact with a centre-of-pressure box of half-sizes `(l_x, l_y)` about the frame origin, the four
+/// rows `l_x f_n + n_y`, `l_x f_n − n_y`, `l_y f_n − n_x`, `l_y f_n + n_x` (the CoP `(−n_y/f_n, n_x/f_n)` stays in the
+/// box). The inner approximation uses `μ' = μ·cos(π/n)`, so the polygon is inscribed in the true cone; the outer
+/// one `μ' = μ`.
+///
+/// [`Activation::lower_barrier`]: super::super::Activation::lower_barrier
+pub struct ResidualContactFrictionCone {
+    /// Index of the contact in the node's contact list.
+    pub contact: usize,
+    /// Friction coefficient μ.
+    pub mu: f64,
+    /// Number of facets of the polygonal cone.
+    pub facets: usize,
+    /// Inner (inscribed) approximation.
+    pub inner: bool,
+    /// Half-sizes `(l_x, l_y)` of the CoP box, for a 6D contact.
+    pub cop: Option<[f64; 2]>,
+    /// The constraint matrix (nr × 3, or nr × 6 with CoP rows).
+    a: DMatrix<f64>,
+}
+
+impl ResidualContactFrictionCone {
+    /// A force cone of contact `contact` with `facets ≥ 3` facets.
+    pub fn new(contact: usize, mu: f64, facets: usize, inner: bool) -> Self {
+        Self::build(contact, mu, facets, inner, None)
+    }
+
+    /// A force cone plus the CoP box of a 6D (sole) contact: `|CoP_x| ≤ half_x`, `|CoP_y| ≤ half_y`.
+    pub fn with_cop(
+        contact: usize,
+        mu: f64,
+        facets: usize,
+        inner: bool,
+        half_x: f64,
+        half_y: f64,
+    ) -> Self {
+        Self::build(contact, mu, facets, inner, Some([half_x, half_y]))
+    }
+
+    fn build(contact: usize, mu: f64, facets: usize, inner: bool, cop: Option<[f64; 2]>) -> Self {
+        assert!(
+            facets >= 3,
+            "a polygonal friction cone needs at least 3 facets"
+        );
+        assert!(mu > 0.0, "the friction coefficient must be positive");
+        let n = facets;
+        let cols = if cop.is_some() { 6 } else { 3 };
+        let rows = n + 1 + if cop.is_some() { 4 } else { 0 };
+        let mu_eff = if inner {
+            mu * (std::f64::consts::PI / n as f64).cos()
+        } else {
+            mu
+        };
+        let mut a = DMatrix::zeros(rows, cols);
+        for i in 0..n {
+            let th = 2.0 * std::f64::consts::PI * i as f64 / n as f64;
+            a[(i, 0)] = -th.cos();
+            a[(i, 1)] = -th.sin();
+            a[(i, 2)] = mu_eff;
+        }
+        a[(n, 2)] = 1.0;
+        if let Some([lx, ly]) = cop {
+            assert!(
+                lx > 0.0 && ly > 0.0,
+                "the CoP box needs positive half-sizes"
+            );
+            let r = n + 1;
+            // −l_x ≤ −n_y/f_n ≤ l_x and −l_y ≤ n_x/f_n ≤ l_y, multiplied by f_n ≥ 0.
+            a[(r, 2)] = lx;
+            a[(r, 4)] = 1.0;
+            a[(r + 1, 2)] = lx;
+            a[(r + 1, 4)] = -1.0;
+            a[(r + 2, 2)] = ly;
+            a[(r + 2, 3)] = -1.0;
+            a[(r + 3, 2)] = ly;
+            a[(r + 3, 3)] = 1.0;
+        }
+        Self {
+            contact,
+            mu,
+            facets,
+            inner,
+            cop,
+            a,
+        }
+    }
+
+    /// The constraint matrix `A` (`r = A·λ_k`).
+    pub fn matrix(&self) -> &DMatrix<f64> {
+        &self.a
+    }
+}
+
+impl Residual for ResidualContactFrictionCone {
+    fn nr(&self) -> usize {
+        self.a.nrows()
+    }
+
+    fn depends_on_u(&self) -> bool {
+        true
+    }
+
+    fn calc(
+        &self,
+        r: &mut DVector<f64>,
+        _ws: &mut dyn Any,
+        _x: &DVector<f64>,
+        _u: Option<&DVector<f64>>,
+        s: &Shared,
+    ) {
+        let (cd, off, dim) = contact_rows(s, self.contact, "ResidualContactFrictionCone");
+        assert!(
+            self.a.ncols() <= dim,
+            "ResidualContactFrictionCone: CoP rows need a 6D contact (contact {} has dimension {dim})",
+            self.contact
+        );
+        for i in 0..self.a.nrows() {
+            let mut acc = 0.0;
+            for j in 0..self.a.ncols() {
+                acc += self.a[(i, j)] * cd.lambda[off + j];
+            }
+            r[i] = acc;
+        }
+    }
+
+    fn calc_diff(
+        &self,
+        rx: &mut DMatrix<f64>,
+        ru: &mut DMatrix<f64>,
+        _ws: &mut dyn Any,
+        _x: &DVector<f64>,
+        _u: Option<&DVector<f64>>,
+        s: &Shared,
+    ) {
+        let (cd, off, _) = contact_rows(s, self.contact, "ResidualContactFrictionCone");
+        chain_force_derivatives(&self.a, cd, off, s.actuation_offset, rx, ru);
+    }
+
+    fn describe(&self) -> serde_json::Value {
+        serde_json::json!({
+            "kind": "contact_friction_cone",
+            "contact": self.contact,
+            "mu": self.mu,
+            "facets": self.facets,
+            "inner": self.inner,
+            "cop_half_sizes": self.cop,
+        })
+    }
+}
