@@ -5,6 +5,7 @@
 
 mod fsio;
 mod model;
+mod pattern;
 
 use clap::{Parser, Subcommand};
 
@@ -27,6 +28,9 @@ pub enum Command {
     /// Import, scale and inspect the whole-body model.
     #[command(subcommand)]
     Model(model::ModelCommand),
+    /// Extract, inspect and scale gait patterns (models/gaits).
+    #[command(subcommand)]
+    Pattern(pattern::PatternCommand),
     // Later: Optimize, Validate, Report, Run, Bench.
 }
 
@@ -35,5 +39,6 @@ pub fn run() -> anyhow::Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Model(cmd) => model::run(cmd),
+        Command::Pattern(cmd) => pattern::run(cmd),
     }
 }

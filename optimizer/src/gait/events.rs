@@ -656,13 +656,12 @@ pub fn detect_events(
             reason: format!("must be below the Nyquist frequency {} Hz", 0.5 / dt),
         });
     }
-    let (heel, vheel) = filter_points(&foot.heel, params.cutoff, dt);
+    let (_heel, vheel) = filter_points(&foot.heel, params.cutoff, dt);
     let (toe, vtoe) = filter_points(&foot.toe, params.cutoff, dt);
     let sh: Vec<f64> = vheel.iter().map(norm).collect();
     let st: Vec<f64> = vtoe.iter().map(norm).collect();
     let heel_vz: Vec<f64> = vheel.iter().map(|v| v[2]).collect();
     let toe_z: Vec<f64> = toe.iter().map(|p| p[2]).collect();
-    let _ = &heel;
 
     // Stance runs [a, b).
     let mut runs = Vec::new();

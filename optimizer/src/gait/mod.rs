@@ -5,7 +5,739 @@
 //! - [`pattern`]: the gait cycle of the paper (Boukheddimi et al. 2020, Sec. III): two steps of four contact
 //!   phases, with discrete targets at the end of each phase (CoM, swing heel and toe, posture), the initial
 //!   state, the contact placements; read/written as TOML (`models/gaits/*.toml`), validated, scaled to a
-//!   subject, and extracted from a motion-capture trial.
+//!   subject.
+//! - [`extract_pattern`] (here): a pattern from a motion-capture trial — its inverse kinematics (`.mot`), its
+//!   markers (`.trc`, for the events) and the model that was played.
+//!
+//! # Extraction
+//!
+//! 1. **Events** from the markers ([`events::detect_trc_events`]).
+//! 2. **Cycle**: the first right foot flat `t0` followed in the trial by left toe off, right heel off, left heel
+//!    strike, left foot flat, right toe off, left heel off, right heel strike and right foot flat (the cycle end),
+//!    and preceded by a left heel off (the creation of phase 1's `toe_l` contact). Phase `k` ends at the `k`-th
+//!    of those events; its duration is the difference of event times.
+//! 3. **Posture trajectory**: every IK frame from [`ExtractOptions::ik_start`] on (earlier frames of the OLI IK
+//!    are glitches) becomes `q` (`model::pose::configuration_from_coordinates`). It is smoothed by the zero-phase
+//!    Butterworth filter of [`events::lowpass_zero_phase`] at [`ExtractOptions::ik_cutoff`] (6 Hz), applied to
+//!    the base position, the base rotation as a rotation vector relative to the first frame's, and each joint
+//!    angle. Between frames, `q` is interpolated on the manifold, `q_i ⊕ α (q_{i+1} ⊖ q_i)`; the velocity is the
+//!    central difference on the manifold `(q_{i+1} ⊖ q_{i−1}) / 2Δt`, interpolated linearly.
+//! 4. **Floor and origin.** The IK is not contact-consistent at the centimetre level (on OLI the left foot sits
+//!    ≈ 1 cm lower than the right). A foot's flat height is the mean of the median heights of its heel and toe
+//!    points over its flat-foot-only phase (the other foot's `flexing`: phase 2 for the right foot, phase 6 for
+//!    the left); the floor is the mean of the two feet's flat heights. The horizontal origin is the first stance
+//!    sole (`sole_r` at `t0`); every position of the pattern is relative to that point. Each contact placement is
+//!    the frame's placement at the instant its contact is created (sole: foot flat; heel: heel strike; toe
+//!    alone: heel off), put on the floor: `z = 0`, and for a 6D (sole) contact the orientation reduced to its
+//!    heading (the sole flat). The height it had is kept as `source_height`.
+//! 5. **Targets** at the end of each phase from the smoothed trajectory: the CoM, the swing foot's `heel_*` and
+//!    `toe_*` points and `q`; the initial state is `(q, v)` at `t0`. The swing foot's points are given as
+//!    heights above that foot's own flat height (so the left foot's targets are not 4 mm lower than the right's),
+//!    and never below the floor; a swing point that is in contact in the next phase (the heel at the end of
+//!    `landing_heel`, heel and toe at the end of `landing_toes`) is put on the floor.
+//!
+//! Figures are rounded to 10⁻⁶ (m, s, rad, m/s, rad/s) and quaternions to 10⁻⁹.
 
 pub mod events;
 pub mod pattern;
+
+use nalgebra::{DVector, Matrix3, Vector3};
+use thiserror::Error;
+
+use crate::algorithms::configuration::{difference, integrate, neutral};
+use crate::algorithms::contact::ContactKind;
+use crate::algorithms::{center_of_mass, forward_kinematics, update_frame_placements};
+use crate::model::motion::{MarkerTable, MotionTable};
+use crate::model::pose::{PoseError, configuration_from_coordinates};
+use crate::model::scaling::stature;
+use crate::model::{ModelDescription, UrdfOptions, write_urdf};
+use crate::multibody::{Data, JointKind, Model};
+use crate::spatial::{SE3, exp3, log3, matrix_to_quat, quat_to_matrix};
+use events::{
+    EventError, EventKind, EventParams, EventTable, Side, detect_trc_events, lowpass_zero_phase,
+};
+use pattern::{
+    ContactPlacement, FORMAT_VERSION, GaitPattern, InitialState, Meta, PatternError, Phase,
+    PhaseKind, Summary, Target,
+};
+
+/// Errors of pattern extraction.
+#[derive(Debug, Error)]
+pub enum ExtractError {
+    /// Event detection failed.
+    #[error(transparent)]
+    Events(#[from] EventError),
+    /// An IK row could not be turned into a configuration.
+    #[error("{file}: row at t = {time} s: {source}")]
+    Pose {
+        /// The motion file.
+        file: String,
+        /// Time of the row.
+        time: f64,
+        /// The cause.
+        #[source]
+        source: PoseError,
+    },
+    /// The model could not be built or lacks something.
+    #[error("model {model}: {message}")]
+    Model {
+        /// The model's label.
+        model: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// The trial lacks something (a column, an event, coverage).
+    #[error("{file}: {message}")]
+    Trial {
+        /// The file.
+        file: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// The extracted pattern did not validate.
+    #[error(transparent)]
+    Pattern(#[from] PatternError),
+}
+
+/// Options of [`extract_pattern`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExtractOptions {
+    /// Event detection thresholds.
+    pub events: EventParams,
+    /// Low-pass cut-off of the posture trajectory (Hz).
+    pub ik_cutoff: f64,
+    /// IK frames before this time are dropped (s).
+    pub ik_start: f64,
+    /// The subject's stature (m); `None`: the stature of the played model (`model::scaling::stature`).
+    pub stature: Option<f64>,
+    /// The pattern's name.
+    pub name: String,
+    /// The subject's id.
+    pub subject: String,
+    /// Where the data come from.
+    pub source: String,
+    /// The data's licence.
+    pub licence: String,
+    /// Credits.
+    pub credits: Vec<String>,
+}
+
+impl Default for ExtractOptions {
+    fn default() -> Self {
+        ExtractOptions {
+            events: EventParams::default(),
+            ik_cutoff: 6.0,
+            ik_start: 0.035,
+            stature: None,
+            name: "gait".into(),
+            subject: "unknown".into(),
+            source: "unknown".into(),
+            licence: "unknown".into(),
+            credits: Vec::new(),
+        }
+    }
+}
+
+/// The inputs of [`extract_pattern`], with the labels used in errors and in the pattern's metadata.
+#[derive(Debug, Clone, Copy)]
+pub struct TrialInput<'a> {
+    /// The model that was played (imported from the trial's `.osim`).
+    pub model: &'a ModelDescription,
+    /// Its label (a file name).
+    pub model_file: &'a str,
+    /// The inverse kinematics.
+    pub mot: &'a MotionTable,
+    /// Its label.
+    pub mot_file: &'a str,
+    /// The markers (lab frame, Y up).
+    pub trc: &'a MarkerTable,
+    /// Their label.
+    pub trc_file: &'a str,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n == 0 {
+        f64::NAN
+    } else if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+fn r6(x: f64) -> f64 {
+    (x * 1e6).round() / 1e6 + 0.0
+}
+
+fn r6v(v: &[f64]) -> Vec<f64> {
+    v.iter().map(|x| r6(*x)).collect()
+}
+
+fn r3(v: &Vector3<f64>) -> [f64; 3] {
+    [r6(v.x), r6(v.y), r6(v.z)]
+}
+
+fn rq(q: [f64; 4]) -> [f64; 4] {
+    q.map(|x| (x * 1e9).round() / 1e9 + 0.0)
+}
+
+/// A configuration with rounded figures (quaternion to 1e-9).
+fn round_q(q: &DVector<f64>) -> Vec<f64> {
+    let mut out = r6v(q.as_slice());
+    let quat = rq([q[3], q[4], q[5], q[6]]);
+    out[3..7].copy_from_slice(&quat);
+    out
+}
+
+/// The smoothed posture trajectory of a trial.
+struct Trajectory {
+    t0: f64,
+    dt: f64,
+    q: Vec<DVector<f64>>,
+    v: Vec<DVector<f64>>,
+}
+
+impl Trajectory {
+    fn end(&self) -> f64 {
+        self.t0 + self.dt * (self.q.len() - 1) as f64
+    }
+
+    fn bracket(&self, t: f64) -> (usize, f64) {
+        let x = (t - self.t0) / self.dt;
+        let i = (x.floor().max(0.0) as usize).min(self.q.len() - 2);
+        (i, (x - i as f64).clamp(0.0, 1.0))
+    }
+
+    fn at(&self, model: &Model, t: f64) -> (DVector<f64>, DVector<f64>) {
+        let (i, a) = self.bracket(t);
+        let d = difference(model, &self.q[i], &self.q[i + 1]);
+        let q = integrate(model, &self.q[i], &(d * a));
+        let v = &self.v[i] * (1.0 - a) + &self.v[i + 1] * a;
+        (q, v)
+    }
+}
+
+fn smooth_trajectory(model: &Model, times: &[f64], qs: &[DVector<f64>], cutoff: f64) -> Trajectory {
+    let n = qs.len();
+    let dt = (times[n - 1] - times[0]) / (n - 1) as f64;
+    let rate = 1.0 / dt;
+    let rot = |q: &DVector<f64>| quat_to_matrix(q[3], q[4], q[5], q[6]);
+    let r_ref: Matrix3<f64> = rot(&qs[0]);
+    let nq = qs[0].len();
+    // Channels: position (3), rotation vector (3), joints (nq − 7).
+    let mut ch = vec![vec![0.0; n]; 6 + nq - 7];
+    for (k, q) in qs.iter().enumerate() {
+        let w = log3(&(r_ref.transpose() * rot(q)));
+        for c in 0..3 {
+            ch[c][k] = q[c];
+            ch[3 + c][k] = w[c];
+        }
+        for j in 7..nq {
+            ch[6 + j - 7][k] = q[j];
+        }
+    }
+    let ch: Vec<Vec<f64>> = ch
+        .iter()
+        .map(|x| lowpass_zero_phase(x, cutoff, rate))
+        .collect();
+    let q: Vec<DVector<f64>> = (0..n)
+        .map(|k| {
+            let mut q = DVector::zeros(nq);
+            for c in 0..3 {
+                q[c] = ch[c][k];
+            }
+            let r = r_ref * exp3(&Vector3::new(ch[3][k], ch[4][k], ch[5][k]));
+            let quat = matrix_to_quat(&r);
+            for c in 0..4 {
+                q[3 + c] = quat[c];
+            }
+            for j in 7..nq {
+                q[j] = ch[6 + j - 7][k];
+            }
+            q
+        })
+        .collect();
+    let v = (0..n)
+        .map(|k| {
+            let (a, b) = (k.saturating_sub(1), (k + 1).min(n - 1));
+            difference(model, &q[a], &q[b]) / (dt * (b - a) as f64)
+        })
+        .collect();
+    Trajectory {
+        t0: times[0],
+        dt,
+        q,
+        v,
+    }
+}
+
+/// Placements of named frames and the CoM at one configuration.
+struct Kin<'m> {
+    model: &'m Model,
+    data: Data,
+}
+
+impl<'m> Kin<'m> {
+    fn new(model: &'m Model) -> Self {
+        Kin {
+            model,
+            data: Data::new(model),
+        }
+    }
+
+    fn frames(&mut self, q: &DVector<f64>, names: &[usize]) -> Vec<SE3> {
+        forward_kinematics(self.model, &mut self.data, q);
+        update_frame_placements(self.model, &mut self.data);
+        names.iter().map(|&f| self.data.o_mf[f]).collect()
+    }
+
+    fn frame_at(&mut self, traj: &Trajectory, frame: usize, t: f64) -> SE3 {
+        let (q, _) = traj.at(self.model, t);
+        self.frames(&q, &[frame]).remove(0)
+    }
+
+    fn com(&mut self, q: &DVector<f64>) -> Vector3<f64> {
+        center_of_mass(self.model, &mut self.data, q)
+    }
+}
+
+/// Leg length and CoM reach of the model (see [`Meta`]) in the neutral pose.
+fn leg_figures(model: &Model, label: &str) -> Result<(f64, f64), ExtractError> {
+    let merr = |message: String| ExtractError::Model {
+        model: label.to_string(),
+        message,
+    };
+    let q = neutral(model);
+    let mut kin = Kin::new(model);
+    let com = kin.com(&q);
+    let mut leg: f64 = 0.0;
+    let mut reach: f64 = 0.0;
+    for side in Side::BOTH {
+        let s = side.suffix();
+        let joint = |n: &str| -> Result<Vector3<f64>, ExtractError> {
+            let name = format!("{n}_{s}");
+            let j = model
+                .joint_id(&name)
+                .ok_or_else(|| merr(format!("no joint '{name}'")))?;
+            Ok(kin.data.o_mi[j].translation)
+        };
+        let chain = [
+            joint("hip_flexion")?,
+            joint("knee_angle")?,
+            joint("ankle_angle")?,
+            joint("subtalar_angle")?,
+        ];
+        let ids: Vec<usize> = ["heel", "toe", "sole"]
+            .iter()
+            .map(|f| {
+                let name = format!("{f}_{s}");
+                model
+                    .frame_id(&name)
+                    .ok_or_else(|| merr(format!("no contact frame '{name}'")))
+            })
+            .collect::<Result<_, _>>()?;
+        let pts = kin.frames(&q, &ids);
+        let lowest = pts
+            .iter()
+            .map(|p| p.translation.z)
+            .fold(f64::INFINITY, f64::min);
+        leg = leg.max(chain[0].z - lowest);
+        let segs: f64 =
+            (com - chain[0]).norm() + chain.windows(2).map(|w| (w[1] - w[0]).norm()).sum::<f64>();
+        for p in &pts {
+            reach = reach.max(segs + (p.translation - chain[3]).norm());
+        }
+    }
+    Ok((leg, reach))
+}
+
+/// The revolute joint names of `model` in `q` order.
+pub fn model_joint_names(model: &Model) -> Vec<&str> {
+    (1..model.njoints)
+        .filter(|&j| matches!(model.kinds[j], JointKind::Revolute { .. }))
+        .map(|j| model.names[j].as_str())
+        .collect()
+}
+
+/// The instants of one cycle (see the module docs): the cycle start (right foot flat), then the end of each of the
+/// eight phases.
+fn find_cycle(
+    ev: &EventTable,
+    first: f64,
+    last: f64,
+    file: &str,
+) -> Result<[f64; 9], ExtractError> {
+    let (s, o) = (Side::Right, Side::Left);
+    let seq = [
+        (o, EventKind::ToeOff),
+        (s, EventKind::HeelOff),
+        (o, EventKind::HeelStrike),
+        (o, EventKind::FootFlat),
+        (s, EventKind::ToeOff),
+        (o, EventKind::HeelOff),
+        (s, EventKind::HeelStrike),
+        (s, EventKind::FootFlat),
+    ];
+    let starts = ev.times(s, EventKind::FootFlat);
+    let mut why = format!("no right foot flat within the IK time range [{first}, {last}] s");
+    'start: for &t0 in starts.iter().filter(|&&t| t >= first) {
+        if ev
+            .last_before(o, EventKind::HeelOff, t0)
+            .filter(|&t| t >= first)
+            .is_none()
+        {
+            why = format!(
+                "no left heel off between the start of the IK ({first} s) and the right foot flat at {t0:.3} s"
+            );
+            continue;
+        }
+        let mut ends = [t0; 9];
+        let mut t = t0;
+        for (k, (side, kind)) in seq.iter().enumerate() {
+            match ev.first_after(*side, *kind, t) {
+                Some(x) if x <= last => {
+                    t = x;
+                    ends[k + 1] = x;
+                }
+                _ => {
+                    why = format!(
+                        "no {} {} after t = {t:.3} s within the IK (ends at {last} s) for the cycle starting at the right foot flat at {t0:.3} s",
+                        side.name(),
+                        kind.name()
+                    );
+                    continue 'start;
+                }
+            }
+        }
+        return Ok(ends);
+    }
+    Err(ExtractError::Trial {
+        file: file.to_string(),
+        message: format!("no complete gait cycle: {why}"),
+    })
+}
+
+/// Heading-only (flat) orientation of a frame: rotation about z by the yaw of its x axis.
+fn flat_quaternion(r: &Matrix3<f64>) -> [f64; 4] {
+    let yaw = r[(1, 0)].atan2(r[(0, 0)]);
+    [0.0, 0.0, (0.5 * yaw).sin(), (0.5 * yaw).cos()]
+}
+
+/// Extracts a gait pattern from a trial (see the module docs).
+pub fn extract_pattern(
+    input: &TrialInput<'_>,
+    opts: &ExtractOptions,
+) -> Result<GaitPattern, ExtractError> {
+    let desc = input.model;
+    let merr = |message: String| ExtractError::Model {
+        model: input.model_file.to_string(),
+        message,
+    };
+    let terr = |file: &str, message: String| ExtractError::Trial {
+        file: file.to_string(),
+        message,
+    };
+    if !(opts.ik_cutoff.is_finite() && opts.ik_cutoff > 0.0) {
+        return Err(terr(
+            input.mot_file,
+            format!("ik_cutoff = {} Hz must be positive", opts.ik_cutoff),
+        ));
+    }
+    let ev = detect_trc_events(input.trc, &opts.events, input.trc_file)?;
+
+    let urdf = write_urdf(desc, &UrdfOptions::default()).map_err(|e| merr(e.to_string()))?;
+    let model = Model::from_urdf_str(&urdf, input.model_file).map_err(|e| merr(e.to_string()))?;
+    let names = model_joint_names(&model);
+    let h = match opts.stature {
+        Some(h) if h.is_finite() && h > 0.0 => h,
+        Some(h) => return Err(merr(format!("stature = {h} m must be a positive number"))),
+        None => stature(desc).map_err(|e| merr(e.to_string()))?,
+    };
+    let (leg_length, com_reach) = leg_figures(&model, input.model_file)?;
+
+    // IK → q.
+    let tcol = input
+        .mot
+        .column("time")
+        .ok_or_else(|| terr(input.mot_file, "no 'time' column".into()))?;
+    let mut times = Vec::new();
+    let mut qs = Vec::new();
+    for (i, row) in input.mot.rows.iter().enumerate() {
+        let t = row[tcol];
+        if !(t >= opts.ik_start - 1e-9) {
+            continue;
+        }
+        let q = configuration_from_coordinates(
+            desc,
+            &input.mot.row_map(i),
+            input.mot.in_degrees,
+            &names,
+        )
+        .map_err(|source| ExtractError::Pose {
+            file: input.mot_file.to_string(),
+            time: t,
+            source,
+        })?;
+        times.push(t);
+        qs.push(q);
+    }
+    events::uniform_step(&times, input.mot_file, 20)?;
+    if !(opts.ik_cutoff < 0.5 / (times[1] - times[0])) {
+        return Err(terr(
+            input.mot_file,
+            format!(
+                "ik_cutoff = {} Hz is above the Nyquist frequency",
+                opts.ik_cutoff
+            ),
+        ));
+    }
+    let traj = smooth_trajectory(&model, &times, &qs, opts.ik_cutoff);
+    let e = find_cycle(&ev, traj.t0, traj.end(), input.trc_file)?;
+
+    let fid = |n: String| {
+        model
+            .frame_id(&n)
+            .ok_or_else(|| merr(format!("no contact frame '{n}'")))
+    };
+    let frame_of = |kind: &str, side: Side| fid(format!("{kind}_{}", side.suffix()));
+    let mut kin = Kin::new(&model);
+
+    // Floor and origin: per foot, the median height of its heel and toe points over the IK frames of its
+    // flat-foot-only phase (flexing of the other foot: phase 2 for the right foot, phase 6 for the left).
+    let (r, l) = (Side::Right, Side::Left);
+    let mut flat = [[0.0; 2]; 2];
+    for (k, (side, a, b)) in [(r, e[1], e[2]), (l, e[5], e[6])].into_iter().enumerate() {
+        let ids = [frame_of("heel", side)?, frame_of("toe", side)?];
+        let (i0, _) = traj.bracket(a);
+        let (i1, _) = traj.bracket(b);
+        let mut hz = Vec::new();
+        let mut tz = Vec::new();
+        for i in (i0 + 1)..=i1 {
+            let pts = kin.frames(&traj.q[i], &ids);
+            hz.push(pts[0].translation.z);
+            tz.push(pts[1].translation.z);
+        }
+        flat[k] = [median(hz), median(tz)];
+    }
+    let foot_height = [
+        0.5 * (flat[0][0] + flat[0][1]),
+        0.5 * (flat[1][0] + flat[1][1]),
+    ];
+    let floor = 0.5 * (foot_height[0] + foot_height[1]);
+    let mut place = |frame: usize, t: f64| -> SE3 { kin.frame_at(&traj, frame, t) };
+    let sole_r0 = place(frame_of("sole", r)?, e[0]).translation;
+    let sole_l4 = place(frame_of("sole", l)?, e[4]).translation;
+    let sole_r8 = place(frame_of("sole", r)?, e[8]).translation;
+    let origin = Vector3::new(sole_r0.x, sole_r0.y, floor);
+
+    // Contact creation instants per side.
+    let created = |kind: &str, side: Side, t_hint: f64| -> f64 {
+        // The creation event at or before the hint (the phase start) for this contact.
+        let k = match kind {
+            "sole" => EventKind::FootFlat,
+            "heel" => EventKind::HeelStrike,
+            _ => EventKind::HeelOff,
+        };
+        ev.times(side, k)
+            .into_iter()
+            .rev()
+            .find(|&x| x <= t_hint + 1e-9)
+            .unwrap_or(t_hint)
+    };
+
+    let mut phases = Vec::with_capacity(8);
+    for k in 0..8 {
+        let support = if k < 4 { r } else { l };
+        let swing = support.other();
+        let kind = PhaseKind::ALL[k % 4];
+        let (start, end) = (e[k], e[k + 1]);
+        let mut contacts = Vec::new();
+        for (frame, ckind) in kind.contact_set(support) {
+            let (part, side) = frame.split_once('_').map_or((frame.as_str(), r), |(a, b)| {
+                (a, if b == "l" { l } else { r })
+            });
+            let t_created = created(part, side, start);
+            let pl = kin.frame_at(&traj, fid(frame.clone())?, t_created);
+            let p = pl.translation - origin;
+            let rotation = match ckind {
+                ContactKind::Placement6D => flat_quaternion(&pl.rotation),
+                ContactKind::Point3D => matrix_to_quat(&pl.rotation),
+            };
+            contacts.push(ContactPlacement {
+                frame,
+                kind: ckind,
+                created: r6(t_created),
+                translation: [r6(p.x), r6(p.y), 0.0],
+                rotation: rq(rotation),
+                source_height: r6(p.z),
+            });
+        }
+        let (mut q, _) = traj.at(&model, end);
+        let com = kin.com(&q) - origin;
+        let pts = kin.frames(&q, &[frame_of("heel", swing)?, frame_of("toe", swing)?]);
+        // Swing foot points: relative to that foot's own flat height, never below the floor.
+        let own = foot_height[if swing == r { 0 } else { 1 }];
+        let foot_point = |p: Vector3<f64>| {
+            let mut x = p - origin;
+            x.z = (p.z - own).max(0.0);
+            x
+        };
+        // A swing point in contact in the next phase (the heel after landing heel, heel and toe after landing
+        // toes) ends its phase on the floor.
+        let next =
+            PhaseKind::ALL[(k + 1) % 4].contact_set(if k + 1 < 4 || k + 1 == 8 { r } else { l });
+        let lands = |part: &str| {
+            next.iter().any(|(f, _)| {
+                *f == format!("{part}_{}", swing.suffix())
+                    || *f == format!("sole_{}", swing.suffix())
+            })
+        };
+        let mut heel_target = foot_point(pts[0].translation);
+        let mut toe_target = foot_point(pts[1].translation);
+        if lands("heel") {
+            heel_target.z = 0.0;
+        }
+        if lands("toe") {
+            toe_target.z = 0.0;
+        }
+        for c in 0..3 {
+            q[c] -= origin[c];
+        }
+        phases.push(Phase {
+            name: format!("{}_{}", swing.name(), kind.name()),
+            kind,
+            support,
+            swing,
+            duration: r6(end - start),
+            trial_start: r6(start),
+            contacts,
+            target: Target {
+                com: r3(&com),
+                swing_heel: r3(&heel_target),
+                swing_toe: r3(&toe_target),
+                q: round_q(&q),
+            },
+        });
+    }
+
+    // Initial state.
+    let (mut q0, v0) = traj.at(&model, e[0]);
+    let com0 = kin.com(&q0);
+    let (q8, _) = traj.at(&model, e[8]);
+    let com8 = kin.com(&q8);
+    for c in 0..3 {
+        q0[c] -= origin[c];
+    }
+
+    // Summary.
+    let stride = Vector3::new(sole_r8.x - sole_r0.x, sole_r8.y - sole_r0.y, 0.0);
+    let stride_length = stride.norm();
+    if !(stride_length > 0.0) {
+        return Err(terr(
+            input.mot_file,
+            "the stance foot did not move over the cycle".into(),
+        ));
+    }
+    let d = stride / stride_length;
+    let lat = Vector3::new(-d.y, d.x, 0.0);
+    let stride_time: f64 = phases.iter().map(|p| p.duration).sum();
+    let mut zmin = f64::INFINITY;
+    let mut zmax = f64::NEG_INFINITY;
+    let (i0, _) = traj.bracket(e[0]);
+    let (i8, _) = traj.bracket(e[8]);
+    for i in i0..=(i8 + 1).min(traj.q.len() - 1) {
+        let z = kin.com(&traj.q[i]).z;
+        zmin = zmin.min(z);
+        zmax = zmax.max(z);
+    }
+    let ds: f64 = [0, 3, 4, 7].iter().map(|&k| phases[k].duration).sum();
+    let summary = Summary {
+        stride_time: r6(stride_time),
+        cadence: r6(120.0 / stride_time),
+        speed: r6((com8 - com0).dot(&d) / stride_time),
+        stride_length: r6(stride_length),
+        step_length_left: r6((sole_l4 - sole_r0).dot(&d)),
+        step_length_right: r6((sole_r8 - sole_l4).dot(&d)),
+        step_width: r6(
+            0.5 * ((sole_l4 - sole_r0).dot(&lat).abs() + (sole_l4 - sole_r8).dot(&lat).abs())
+        ),
+        com_vertical_range: r6(zmax - zmin),
+        double_support_fraction: r6(ds / stride_time),
+    };
+
+    let hmm = |x: f64| format!("{:+.1} mm", (x - floor) * 1e3);
+    let meta = Meta {
+        name: opts.name.clone(),
+        description: format!(
+            "One gait cycle of {} (8 contact phases, Boukheddimi et al. 2020 Sec. III), from right foot flat to right \
+             foot flat, extracted by `gait pattern extract` from the IK {} and the markers {} played on the model {}.",
+            opts.subject, input.mot_file, input.trc_file, input.model_file
+        ),
+        source: opts.source.clone(),
+        licence: opts.licence.clone(),
+        credits: opts.credits.clone(),
+        model: input.model_file.to_string(),
+        subject: opts.subject.clone(),
+        stature: r6(h),
+        leg_length: r6(leg_length),
+        com_reach: r6(com_reach),
+        cycle_start: "right foot flat".into(),
+        trial_cycle_start: r6(e[0]),
+        origin: r3(&origin),
+        floor: format!(
+            "The floor (z = 0) is the mean of the two feet's flat heights, a foot's flat height being the mean of \
+             the median heights of its heel and toe points over its flat-foot-only phase (right: phase 2, left: \
+             phase 6); source z = {:.4} m. Flat heights from the floor: right foot {} (heel {}, toe {}), left \
+             foot {} (heel {}, toe {}). x = y = 0 at the first stance sole (sole_r at the cycle start). Contact \
+             placements are the frames' placements when the contact is created (sole: foot flat, heel: heel \
+             strike, toe alone: heel off), put on the floor (z = 0; a 6D sole keeps only its heading); \
+             source_height is the height they had. Swing heel and toe targets are heights above the swing foot's \
+             own flat height, and at least 0 (never below the floor); a swing point in contact in the next phase \
+             ends its phase on the floor (z = 0).",
+            floor,
+            hmm(foot_height[0]),
+            hmm(flat[0][0]),
+            hmm(flat[0][1]),
+            hmm(foot_height[1]),
+            hmm(flat[1][0]),
+            hmm(flat[1][1])
+        ),
+        smoothing: format!(
+            "IK frames t >= {} s; zero-phase 2nd-order Butterworth (forward-backward) at {} Hz on the base position, \
+             the base rotation vector and each joint angle; q interpolated on the manifold, v by central differences \
+             on the manifold. Events from the markers (12 Hz filter, see gait::events).",
+            opts.ik_start, opts.ik_cutoff
+        ),
+        scaled: None,
+    };
+
+    let pattern = GaitPattern {
+        format: FORMAT_VERSION,
+        joint_names: names.iter().map(|s| s.to_string()).collect(),
+        meta,
+        summary,
+        initial: InitialState {
+            q: round_q(&q0),
+            v: r6v(v0.as_slice()),
+        },
+        phases,
+        events: ev
+            .events
+            .iter()
+            .map(|x| events::GaitEvent {
+                time: r6(x.time),
+                ..*x
+            })
+            .collect(),
+    };
+    pattern.validate(input.mot_file)?;
+    let frames: Vec<&str> = desc
+        .contact_frames
+        .iter()
+        .map(|f| f.name.as_str())
+        .collect();
+    pattern.check_names(&names, &frames, input.model_file)?;
+    Ok(pattern)
+}
