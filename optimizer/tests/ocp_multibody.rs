@@ -213,3 +213,58 @@ fn double_pendulum_swings_up() {
         "final state {xt}"
     );
 }
+
+fn default_model() -> Arc<Model> {
+    use gait_optimizer::model::{ModelDescription, Subject, UrdfOptions, scaling, write_urdf};
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let desc = ModelDescription::load(&root.join("models/wholebody.toml")).unwrap();
+    let subject = Subject::load(&root.join("models/subjects/s01.toml")).unwrap();
+    let urdf = write_urdf(
+        &scaling::scale(&desc, &subject).unwrap(),
+        &UrdfOptions::default(),
+    )
+    .unwrap();
+    Arc::new(Model::from_urdf_str(&urdf, "s01.urdf").unwrap())
+}
+
+#[test]
+fn whole_body_holds_a_com_target_on_two_feet() {
+    use gait_optimizer::ocp::standing::standing_problem;
+    let model = default_model();
+    let mut p = standing_problem(
+        model.clone(),
+        40,
+        0.01,
+        nalgebra::Vector3::new(0.03, 0.02, -0.01),
+    )
+    .unwrap();
+    let xs: Vec<DVector<f64>> = (0..=40).map(|_| p.x0.clone()).collect();
+    let us = p.quasi_static(&xs);
+    let mut s = Solver::new(&p, SolverKind::Fddp);
+    s.set_candidate(Some(&xs), Some(&us), false);
+    s.settings.max_iter = 100;
+    let r = s.solve(&mut p, &mut []);
+    eprintln!(
+        "standing 42-DoF: {:?} in {} iterations, cost {:.6}, stop {:e}, gaps {:e}, {:.1} ms/iteration",
+        r.status,
+        r.iterations,
+        r.cost,
+        r.stop,
+        r.ffeas,
+        1e3 * r.timings.total / r.iterations.max(1) as f64
+    );
+    assert_eq!(r.status, Status::Converged, "{r:?}");
+    assert!(r.ffeas < 1e-9, "gaps {}", r.ffeas);
+    // The CoM reached its target at the end.
+    let q = s.xs[40].rows(0, model.nq).into_owned();
+    let mut d = Data::new(&model);
+    let c = gait_optimizer::algorithms::center_of_mass(&model, &mut d, &q);
+    let q0 = p.x0.rows(0, model.nq).into_owned();
+    let c0 = gait_optimizer::algorithms::center_of_mass(&model, &mut d, &q0);
+    let moved = c - c0;
+    assert!(
+        (moved - nalgebra::Vector3::new(0.03, 0.02, -0.01)).norm() < 0.01,
+        "CoM moved by {moved}"
+    );
+    let _ = rng(0);
+}

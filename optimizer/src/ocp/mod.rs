@@ -9,6 +9,7 @@ pub mod integrated;
 pub mod lq;
 pub mod numdiff;
 pub mod problem;
+pub mod standing;
 pub mod state;
 
 pub use action::{ActionData, ActionModel};
