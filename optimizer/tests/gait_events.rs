@@ -95,3 +95,76 @@ fn oli_events_match_force_plates() {
         }
     }
 }
+
+#[test]
+fn bad_marker_input_gives_clear_errors() {
+    use gait_optimizer::gait::events::{EventError, FootTrajectory, detect_events};
+    // A marker table without the left heel marker.
+    let names = ["RCAL", "RMT1", "RMT5", "LMT1", "LMT5"];
+    let n = 50;
+    let trc = MarkerTable {
+        markers: names.iter().map(|s| s.to_string()).collect(),
+        times: (0..n).map(|i| i as f64 * 0.005).collect(),
+        positions: vec![vec![Some([0.1, 0.05, 0.2]); names.len()]; n],
+    };
+    let e = detect_trc_events(&trc, &EventParams::default(), "walk.trc").unwrap_err();
+    assert_eq!(
+        e,
+        EventError::MissingMarker {
+            file: "walk.trc".into(),
+            marker: "LCAL".into()
+        }
+    );
+    assert!(e.to_string().contains("walk.trc") && e.to_string().contains("LCAL"));
+    // A long gap in a marker.
+    let mut gappy = trc.clone();
+    gappy.markers.push("LCAL".into());
+    for (i, row) in gappy.positions.iter_mut().enumerate() {
+        row.push(if (10..40).contains(&i) {
+            None
+        } else {
+            Some([0.0, 0.05, 0.3])
+        });
+    }
+    let e = detect_trc_events(&gappy, &EventParams::default(), "walk.trc")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("LCAL") && e.contains("missing over"), "{e}");
+    // Uneven sampling, too few frames, NaN.
+    let foot = |times: Vec<f64>| FootTrajectory {
+        heel: vec![[0.0, 0.0, 0.05]; times.len()],
+        toe: vec![[0.2, 0.0, 0.04]; times.len()],
+        times,
+    };
+    let mut t: Vec<f64> = (0..40).map(|i| i as f64 * 0.005).collect();
+    t[20] += 0.002;
+    let e = detect_events(&foot(t), Side::Right, &EventParams::default(), "uneven")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("uneven") && e.contains("sample 20"), "{e}");
+    let e = detect_events(
+        &foot(vec![0.0, 0.01]),
+        Side::Right,
+        &EventParams::default(),
+        "short",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("short") && e.contains("2 frames"), "{e}");
+    let mut f = foot((0..40).map(|i| i as f64 * 0.005).collect());
+    f.toe[7][2] = f64::NAN;
+    let e = detect_events(&f, Side::Left, &EventParams::default(), "nan")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("left toe point") && e.contains("sample 7"),
+        "{e}"
+    );
+    // A foot that never moves: no events, no error.
+    let still = foot((0..100).map(|i| i as f64 * 0.005).collect());
+    assert!(
+        detect_events(&still, Side::Right, &EventParams::default(), "still")
+            .unwrap()
+            .is_empty()
+    );
+}
