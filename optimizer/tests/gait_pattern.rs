@@ -58,8 +58,10 @@ fn kind_name(k: ContactKind) -> &'static str {
 
 fn check_structure_and_figures(p: &GaitPattern) {
     assert_eq!(p.phases.len(), 8);
-    for (ph, (name, contacts)) in p.phases.iter().zip(EXPECTED) {
+    for (i, (ph, (name, contacts))) in p.phases.iter().zip(EXPECTED).enumerate() {
         assert_eq!(ph.name, name);
+        assert_eq!(ph.kind, PhaseKind::ALL[i % 4]);
+        assert_eq!(ph.support, if i < 4 { Side::Right } else { Side::Left });
         let mut have: Vec<(&str, &str)> = ph
             .contacts
             .iter()
