@@ -1,0 +1,207 @@
+//! End-to-end tests of `gait pattern extract|info|scale`, good and bad input. The extraction test needs the
+//! shared reference data (`../shared` from the repository, or `$GAITOPT_SHARED`) and is skipped loudly without.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn gait(args: &[&str], cwd: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_gait"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("run gait")
+}
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn assert_clean_failure(o: &Output, needles: &[&str]) {
+    let e = stderr(o);
+    assert!(
+        !o.status.success(),
+        "expected failure, got success; stderr: {e}"
+    );
+    assert!(!e.contains("panicked"), "panic: {e}");
+    assert!(e.contains("error:"), "no error line: {e}");
+    for n in needles {
+        assert!(e.contains(n), "stderr lacks '{n}': {e}");
+    }
+}
+
+fn dir_names(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+fn shared_reference() -> Option<PathBuf> {
+    let base = match std::env::var_os("GAITOPT_SHARED") {
+        Some(p) => PathBuf::from(p),
+        None => repo().join("../shared"),
+    };
+    let r = base.join("reference");
+    if r.is_dir() {
+        Some(r)
+    } else {
+        eprintln!(
+            "\n*** SKIPPED: shared reference data not found at {} (set GAITOPT_SHARED) ***\n",
+            r.display()
+        );
+        None
+    }
+}
+
+#[test]
+fn extract_reproduces_the_committed_pattern() {
+    let Some(r) = shared_reference() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("oli_walk.toml");
+    let s = |p: &str| r.join(p).display().to_string();
+    let o = gait(
+        &[
+            "pattern",
+            "extract",
+            "--trial-mot",
+            &s("laas_OLI_walk/OLI_F_3.mot"),
+            "--trial-trc",
+            &s("laas_OLI_walk/marche_02.trc"),
+            "--model-osim",
+            &s("laas_wholebody_model/wholebodyOLI.osim"),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &repo(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let got = std::fs::read_to_string(&out).unwrap();
+    let want = std::fs::read_to_string(repo().join("models/gaits/oli_walk.toml")).unwrap();
+    assert!(
+        got == want,
+        "models/gaits/oli_walk.toml differs from a fresh extraction (regenerate it with the command in its header)"
+    );
+    assert_eq!(dir_names(tmp.path()), vec!["oli_walk.toml"]);
+
+    // Bad inputs leave no output.
+    let bad_out = tmp.path().join("bad.toml");
+    let o = gait(
+        &[
+            "pattern",
+            "extract",
+            "--trial-mot",
+            "no/such.mot",
+            "--trial-trc",
+            &s("laas_OLI_walk/marche_02.trc"),
+            "--model-osim",
+            &s("laas_wholebody_model/wholebodyOLI.osim"),
+            "--out",
+            bad_out.to_str().unwrap(),
+        ],
+        &repo(),
+    );
+    assert_clean_failure(&o, &["no/such.mot"]);
+    // Markers that are not a walking trial (the IK given as markers): a clear error, no output.
+    let o = gait(
+        &[
+            "pattern",
+            "extract",
+            "--trial-mot",
+            &s("laas_OLI_walk/OLI_F_3.mot"),
+            "--trial-trc",
+            &s("laas_OLI_walk/OLI_F_3.mot"),
+            "--model-osim",
+            &s("laas_wholebody_model/wholebodyOLI.osim"),
+            "--out",
+            bad_out.to_str().unwrap(),
+        ],
+        &repo(),
+    );
+    assert_clean_failure(&o, &["OLI_F_3.mot"]);
+    assert_eq!(dir_names(tmp.path()), vec!["oli_walk.toml"]);
+}
+
+#[test]
+fn info_and_scale() {
+    let o = gait(
+        &[
+            "pattern",
+            "info",
+            "models/gaits/oli_walk.toml",
+            "--model",
+            "models/wholebody.toml",
+        ],
+        &repo(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    for n in [
+        "left_swinging_heel",
+        "right_landing_toes",
+        "sole_r 6D + toe_l 3D",
+        "stride time",
+        "heel strike",
+    ] {
+        assert!(out.contains(n), "info lacks '{n}': {out}");
+    }
+
+    let tmp = tempfile::tempdir().unwrap();
+    let scaled = tmp.path().join("s09_walk.toml");
+    let o = gait(
+        &[
+            "pattern",
+            "scale",
+            "models/gaits/oli_walk.toml",
+            "--subject",
+            "models/subjects/s09.toml",
+            "--out",
+            scaled.to_str().unwrap(),
+        ],
+        &repo(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = gait(&["pattern", "info", scaled.to_str().unwrap()], &repo());
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("for subject s09"));
+
+    // Bad inputs: a missing file, a broken pattern, a bad subject; nothing written.
+    let o = gait(&["pattern", "info", "no/such/pattern.toml"], &repo());
+    assert_clean_failure(&o, &["no/such/pattern.toml"]);
+    let text = std::fs::read_to_string(repo().join("models/gaits/oli_walk.toml")).unwrap();
+    let broken = text.replacen("duration = 0.239778", "duration = 0.0", 1);
+    assert_ne!(broken, text);
+    let bad = tmp.path().join("broken.toml");
+    std::fs::write(&bad, broken).unwrap();
+    let o = gait(&["pattern", "info", bad.to_str().unwrap()], &repo());
+    assert_clean_failure(&o, &["broken.toml", "phases[1].duration", "positive"]);
+    let bad_subject = tmp.path().join("subject.toml");
+    std::fs::write(
+        &bad_subject,
+        "id = \"x\"\nheight = 9.0\nmass = 70.0\nsex = \"male\"\n",
+    )
+    .unwrap();
+    let out2 = tmp.path().join("never.toml");
+    let o = gait(
+        &[
+            "pattern",
+            "scale",
+            "models/gaits/oli_walk.toml",
+            "--subject",
+            bad_subject.to_str().unwrap(),
+            "--out",
+            out2.to_str().unwrap(),
+        ],
+        &repo(),
+    );
+    assert_clean_failure(&o, &["subject.toml", "height", "9"]);
+    assert_eq!(
+        dir_names(tmp.path()),
+        vec!["broken.toml", "s09_walk.toml", "subject.toml"]
+    );
+}
