@@ -1,14 +1,22 @@
-//! Golden test of the rigid-body dynamics against Pinocchio 4.1.
+//! Golden test of the rigid-body dynamics and their derivatives against Pinocchio 4.1.
 //!
 //! Every `tests/data/*_golden.json` (made by `tools/pinocchio_golden.py`, see `tools/README.md`) names a URDF
 //! (path relative to the JSON) and holds Pinocchio's results at a set of random states. The Rust model built from
 //! the same URDF must have the same joints, frames, dimensions and mass, and every recorded quantity must agree to
-//! `|a − b|∞ ≤ 1e-9 · max(1, |b|∞)` per quantity. Each committed golden file has its own test, so that a failure
-//! names the model and the states it concerns. The worst error of each quantity is printed
+//! `|a − b|∞ ≤ 1e-9 · max(1, |b|∞)` per quantity, every derivative (RNEA, ABA, configuration space, frame
+//! velocities and accelerations, contact and impulse dynamics) to `1e-8 · max(1, |b|∞)`. Each committed model
+//! has its own test (the default subject's states are split over several files to keep each under 4 MB), so
+//! that a failure names the model and the states it concerns. The worst error of each quantity is printed
 //! (`cargo test -p gait-optimizer --test golden -- --nocapture`).
 
+use gait_optimizer::algorithms::configuration::{Argument, jdifference, jintegrate};
 use gait_optimizer::algorithms::contact::{
-    ContactData, ContactKind, RigidContact, contact_dynamics, impulse_dynamics,
+    ContactData, ContactKind, RigidContact, contact_dynamics, contact_dynamics_derivatives,
+    impulse_dynamics, impulse_dynamics_derivatives,
+};
+use gait_optimizer::algorithms::derivatives::{aba_derivatives, rnea_derivatives};
+use gait_optimizer::algorithms::kinematics_derivatives::{
+    forward_kinematics_derivatives, frame_acceleration_derivatives, frame_velocity_derivatives,
 };
 use gait_optimizer::algorithms::{
     ReferenceFrame, aba, center_of_mass, center_of_mass_velocity, com_jacobian,
@@ -17,14 +25,16 @@ use gait_optimizer::algorithms::{
     nonlinear_effects, rnea, update_frame_placements,
 };
 use gait_optimizer::multibody::{Data, Model};
-use gait_optimizer::spatial::{Motion, SE3};
-use nalgebra::{DVector, Matrix3, Matrix6xX, Vector3};
+use gait_optimizer::spatial::{Force, Motion, SE3};
+use nalgebra::{DMatrix, DVector, Dim, Matrix, Matrix3, Matrix6xX, RawStorage, Vector3};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// Relative tolerance of every comparison.
+/// Relative tolerance of the comparisons of the dynamics and kinematics.
 const RTOL: f64 = 1e-9;
+/// Relative tolerance of the comparisons of derivatives.
+const DRTOL: f64 = 1e-8;
 
 #[derive(Deserialize)]
 struct Golden {
@@ -33,6 +43,9 @@ struct Golden {
     urdf: String,
     model: ModelSummary,
     frames: Vec<String>,
+    /// Frames whose velocity and acceleration derivatives are recorded (format 2).
+    #[serde(default)]
+    derivative_frames: Vec<String>,
     gains: [f64; 2],
     contact_sets: Vec<ContactSet>,
     states: Vec<State>,
@@ -108,8 +121,166 @@ struct ContactRecord {
     impulses: Vec<ImpulseRecord>,
 }
 
+/// A matrix of the golden file: `{"rows", "cols"}` and either `"data"` (row-major numbers) or `"f64le"` (the
+/// row-major float64 values, little-endian, base64), decoded on load.
+#[derive(Deserialize, Clone)]
+#[serde(try_from = "RawMat")]
+struct Mat {
+    rows: usize,
+    cols: usize,
+    /// Row-major values.
+    values: Vec<f64>,
+}
+
+#[derive(Deserialize)]
+struct RawMat {
+    rows: usize,
+    cols: usize,
+    #[serde(default)]
+    data: Option<Vec<f64>>,
+    #[serde(default)]
+    f64le: Option<String>,
+}
+
+impl TryFrom<RawMat> for Mat {
+    type Error = String;
+
+    fn try_from(raw: RawMat) -> Result<Mat, String> {
+        let values = match (raw.data, raw.f64le) {
+            (Some(d), None) => d,
+            (None, Some(b)) => {
+                let bytes = base64_decode(&b)?;
+                if bytes.len() % 8 != 0 {
+                    return Err(format!(
+                        "f64le: {} bytes is not a whole number of f64",
+                        bytes.len()
+                    ));
+                }
+                bytes
+                    .chunks_exact(8)
+                    .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+                    .collect()
+            }
+            _ => return Err("a matrix needs exactly one of \"data\" and \"f64le\"".into()),
+        };
+        if values.len() != raw.rows * raw.cols {
+            return Err(format!(
+                "a {}×{} matrix with {} values",
+                raw.rows,
+                raw.cols,
+                values.len()
+            ));
+        }
+        Ok(Mat {
+            rows: raw.rows,
+            cols: raw.cols,
+            values,
+        })
+    }
+}
+
+/// Standard base64 (RFC 4648, with padding) to bytes.
+fn base64_decode(text: &str) -> Result<Vec<u8>, String> {
+    fn sextet(c: u8) -> Result<u32, String> {
+        Ok(match c {
+            b'A'..=b'Z' => c - b'A',
+            b'a'..=b'z' => c - b'a' + 26,
+            b'0'..=b'9' => c - b'0' + 52,
+            b'+' => 62,
+            b'/' => 63,
+            _ => return Err(format!("invalid base64 character {:?}", c as char)),
+        } as u32)
+    }
+    let bytes = text.as_bytes();
+    if bytes.len() % 4 != 0 {
+        return Err("base64 length is not a multiple of 4".into());
+    }
+    let mut out = Vec::with_capacity(bytes.len() / 4 * 3);
+    for chunk in bytes.chunks_exact(4) {
+        let pad = chunk.iter().rev().take_while(|&&c| c == b'=').count();
+        let mut n = 0u32;
+        for &c in &chunk[..4 - pad] {
+            n = (n << 6) | sextet(c)?;
+        }
+        n <<= 6 * pad as u32;
+        out.extend_from_slice(&n.to_be_bytes()[1..4 - pad]);
+    }
+    Ok(out)
+}
+
+#[derive(Deserialize)]
+struct RneaDerivatives {
+    dtau_dq: Mat,
+    dtau_dv: Mat,
+    /// One force per joint (njoints × 6, `[linear; angular]`, joint frames; joint 0 unused).
+    fext: Vec<f64>,
+    tau_fext: Vec<f64>,
+    dtau_dq_fext: Mat,
+}
+
+#[derive(Deserialize)]
+struct AbaDerivatives {
+    ddq_dq: Mat,
+    ddq_dv: Mat,
+    minv: Mat,
+}
+
+#[derive(Deserialize)]
+struct ConfigurationDerivatives {
+    /// The tangent vector of `integrate(q, dv)`.
+    dv: Vec<f64>,
+    /// The second configuration of `difference(q, q1)`.
+    q1: Vec<f64>,
+    integrate_dq: Mat,
+    integrate_dv: Mat,
+    difference_dq0: Mat,
+    difference_dq1: Mat,
+}
+
+#[derive(Deserialize)]
+struct FrameDerivatives {
+    velocity_local_dq: Mat,
+    velocity_local_dv: Mat,
+    velocity_lwa_dq: Mat,
+    velocity_lwa_dv: Mat,
+    acceleration_local_dq: Mat,
+    acceleration_local_dv: Mat,
+}
+
+#[derive(Deserialize)]
+struct ImpulseDerivatives {
+    restitution: f64,
+    dv_dq: Mat,
+    dv_dv: Mat,
+    dl_dq: Mat,
+    dl_dv: Mat,
+}
+
+#[derive(Deserialize)]
+struct ContactDerivatives {
+    da_dq: Mat,
+    da_dv: Mat,
+    da_dtau: Mat,
+    dl_dq: Mat,
+    dl_dv: Mat,
+    dl_dtau: Mat,
+    impulses: Vec<ImpulseDerivatives>,
+}
+
+#[derive(Deserialize)]
+struct Derivatives {
+    rnea: RneaDerivatives,
+    aba: AbaDerivatives,
+    configuration: ConfigurationDerivatives,
+    frames: BTreeMap<String, FrameDerivatives>,
+    contacts: BTreeMap<String, ContactDerivatives>,
+}
+
 #[derive(Deserialize)]
 struct State {
+    /// Index of the state in the generator's seeded sequence (format 2; else its position in the file).
+    #[serde(default)]
+    index: Option<usize>,
     q: Vec<f64>,
     v: Vec<f64>,
     a: Vec<f64>,
@@ -124,6 +295,9 @@ struct State {
     gravity: Vec<f64>,
     aba: Vec<f64>,
     contacts: BTreeMap<String, ContactRecord>,
+    /// Derivatives (format 2, on some states only).
+    #[serde(default)]
+    derivatives: Option<Derivatives>,
 }
 
 /// The worst error seen for one quantity.
@@ -137,6 +311,8 @@ struct Worst {
     at: String,
     /// Number of comparisons.
     count: usize,
+    /// Relative tolerance of the quantity.
+    tol: f64,
 }
 
 /// Comparison results of one golden file.
@@ -147,8 +323,34 @@ struct Report {
 }
 
 impl Report {
-    /// Compares `got` (Rust) with `want` (Pinocchio) as one quantity `name`, at `at`.
+    /// Compares `got` (Rust) with `want` (Pinocchio) as one quantity `name`, at `at`, to [`RTOL`].
     fn check(&mut self, name: &str, at: &str, got: &[f64], want: &[f64]) {
+        self.check_tol(name, at, got, want, RTOL);
+    }
+
+    /// Compares a Rust matrix with a golden one (shape, then values) to [`DRTOL`].
+    fn check_mat<R: Dim, C: Dim, S: RawStorage<f64, R, C>>(
+        &mut self,
+        name: &str,
+        at: &str,
+        got: &Matrix<f64, R, C, S>,
+        want: &Mat,
+    ) {
+        if (got.nrows(), got.ncols()) != (want.rows, want.cols) {
+            self.failures.push(format!(
+                "{name} at {at}: {}×{} in Rust, {}×{} in the golden file",
+                got.nrows(),
+                got.ncols(),
+                want.rows,
+                want.cols
+            ));
+            return;
+        }
+        self.check_tol(name, at, &row_major(got), &want.values, DRTOL);
+    }
+
+    /// Compares `got` (Rust) with `want` (Pinocchio) as one quantity `name`, at `at`, to `rtol`.
+    fn check_tol(&mut self, name: &str, at: &str, got: &[f64], want: &[f64], rtol: f64) {
         if got.len() != want.len() {
             self.failures.push(format!(
                 "{name} at {at}: length {} in Rust, {} in the golden file",
@@ -178,11 +380,12 @@ impl Report {
                 abs: err,
                 at: at.to_string(),
                 count: w.count,
+                tol: rtol,
             };
         }
-        if rel > RTOL {
+        if rel > rtol {
             self.failures.push(format!(
-                "{name} at {at}: |Δ|∞ = {err:.3e} (relative {rel:.3e} > {RTOL:e}); worst entry [{worst_k}]: Rust {:.17e}, Pinocchio {:.17e}; max(1, |golden|∞) = {scale:.6e}",
+                "{name} at {at}: |Δ|∞ = {err:.3e} (relative {rel:.3e} > {rtol:e}); worst entry [{worst_k}]: Rust {:.17e}, Pinocchio {:.17e}; max(1, |golden|∞) = {scale:.6e}",
                 got.get(worst_k).copied().unwrap_or(f64::NAN),
                 want.get(worst_k).copied().unwrap_or(f64::NAN),
             ));
@@ -192,26 +395,31 @@ impl Report {
     fn print(&self, title: &str) {
         println!("{title}");
         println!(
-            "  {:<44} {:>6} {:>11} {:>11}  worst at",
-            "quantity", "checks", "rel. err", "abs. err"
+            "  {:<52} {:>6} {:>7} {:>11} {:>11}  worst at",
+            "quantity", "checks", "tol", "rel. err", "abs. err"
         );
         for (name, w) in &self.worst {
+            let flag = if w.rel > w.tol { "  FAIL" } else { "" };
             println!(
-                "  {name:<44} {:>6} {:>11.3e} {:>11.3e}  {}",
-                w.count, w.rel, w.abs, w.at
+                "  {name:<52} {:>6} {:>7.0e} {:>11.3e} {:>11.3e}  {}{flag}",
+                w.count, w.tol, w.rel, w.abs, w.at
             );
         }
     }
 }
 
-fn row_major_6(j: &Matrix6xX<f64>) -> Vec<f64> {
-    let mut out = Vec::with_capacity(6 * j.ncols());
-    for r in 0..6 {
-        for c in 0..j.ncols() {
-            out.push(j[(r, c)]);
+fn row_major<R: Dim, C: Dim, S: RawStorage<f64, R, C>>(m: &Matrix<f64, R, C, S>) -> Vec<f64> {
+    let mut out = Vec::with_capacity(m.nrows() * m.ncols());
+    for r in 0..m.nrows() {
+        for c in 0..m.ncols() {
+            out.push(m[(r, c)]);
         }
     }
     out
+}
+
+fn row_major_6(j: &Matrix6xX<f64>) -> Vec<f64> {
+    row_major(j)
 }
 
 fn placement_vec(m: &SE3) -> Vec<f64> {
@@ -262,11 +470,11 @@ fn load(path: &Path) -> (Golden, Model) {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let golden: Golden =
         serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    assert_eq!(
-        golden.format,
-        1,
-        "{}: unknown golden format",
-        path.display()
+    assert!(
+        matches!(golden.format, 1 | 2),
+        "{}: unknown golden format {}",
+        path.display(),
+        golden.format
     );
     let urdf = path
         .parent()
@@ -318,6 +526,7 @@ fn check_state(golden: &Golden, model: &Model, data: &mut Data, k: usize, report
     let st = &golden.states[k];
     let (q, v, a, tau) = (dvec(&st.q), dvec(&st.v), dvec(&st.a), dvec(&st.tau));
     let nv = model.nv;
+    let k = st.index.unwrap_or(k);
     let at = format!("state {k}");
 
     // Frames.
@@ -437,10 +646,14 @@ fn check_state(golden: &Golden, model: &Model, data: &mut Data, k: usize, report
         aba(model, data, &q, &v, &tau).as_slice(),
         &st.aba,
     );
+    if let Some(d) = &st.derivatives {
+        check_derivatives(golden, model, data, st, d, &at, report);
+    }
 
     // Contact and impulse dynamics.
     for set in &golden.contact_sets {
         let rec = &st.contacts[&set.name];
+        let derivs = st.derivatives.as_ref().map(|d| &d.contacts[&set.name]);
         let mut contacts = Vec::new();
         for (c, r) in set.contacts.iter().zip(&rec.references) {
             let Some(fid) = model.frame_id(&c.frame) else {
@@ -488,12 +701,30 @@ fn check_state(golden: &Golden, model: &Model, data: &mut Data, k: usize, report
                     cd.lambda.as_slice(),
                     &rec.lambda,
                 );
+                if let Some(d) = derivs {
+                    contact_dynamics_derivatives(model, data, &mut cd, &contacts, &q, &v);
+                    let name = |x: &str| format!("contact[{}].{x}", set.name);
+                    report.check_mat(&name("da_dq"), &at, &cd.da_dq, &d.da_dq);
+                    report.check_mat(&name("da_dv"), &at, &cd.da_dv, &d.da_dv);
+                    report.check_mat(&name("da_dtau"), &at, &cd.da_dtau, &d.da_dtau);
+                    report.check_mat(&name("dl_dq"), &at, &cd.dl_dq, &d.dl_dq);
+                    report.check_mat(&name("dl_dv"), &at, &cd.dl_dv, &d.dl_dv);
+                    report.check_mat(&name("dl_dtau"), &at, &cd.dl_dtau, &d.dl_dtau);
+                }
             }
             Err(e) => report
                 .failures
                 .push(format!("contact_dynamics at {at}: {e}")),
         }
-        for imp in &rec.impulses {
+        if let Some(d) = derivs {
+            assert_eq!(
+                d.impulses.len(),
+                rec.impulses.len(),
+                "{}: one impulse derivative record per impulse",
+                set.name
+            );
+        }
+        for (i, imp) in rec.impulses.iter().enumerate() {
             let e = imp.restitution;
             let at = format!("{at}, e = {e}");
             match impulse_dynamics(model, data, &mut cd, &contacts, &q, &v, e, 0.0) {
@@ -510,6 +741,15 @@ fn check_state(golden: &Golden, model: &Model, data: &mut Data, k: usize, report
                         cd.lambda.as_slice(),
                         &imp.impulse,
                     );
+                    if let Some(d) = derivs.map(|d| &d.impulses[i]) {
+                        assert_eq!(d.restitution, e, "{}: impulse derivative order", set.name);
+                        impulse_dynamics_derivatives(model, data, &mut cd, &contacts, &q, &v, e);
+                        let name = |x: &str| format!("impulse[{}].{x}", set.name);
+                        report.check_mat(&name("dv_dq"), &at, &cd.da_dq, &d.dv_dq);
+                        report.check_mat(&name("dv_dv"), &at, &cd.da_dv, &d.dv_dv);
+                        report.check_mat(&name("dl_dq"), &at, &cd.dl_dq, &d.dl_dq);
+                        report.check_mat(&name("dl_dv"), &at, &cd.dl_dv, &d.dl_dv);
+                    }
                 }
                 Err(err) => report
                     .failures
@@ -519,36 +759,234 @@ fn check_state(golden: &Golden, model: &Model, data: &mut Data, k: usize, report
     }
 }
 
+/// Compares the RNEA, ABA, configuration-space and frame derivatives of one state (the contact and impulse ones
+/// are compared with the contact dynamics).
+fn check_derivatives(
+    golden: &Golden,
+    model: &Model,
+    data: &mut Data,
+    st: &State,
+    d: &Derivatives,
+    at: &str,
+    report: &mut Report,
+) {
+    let (q, v, a, tau) = (dvec(&st.q), dvec(&st.v), dvec(&st.a), dvec(&st.tau));
+    let nv = model.nv;
+
+    // RNEA derivatives, then with the external forces.
+    rnea_derivatives(model, data, &q, &v, &a, None);
+    report.check_mat(
+        "rnea_derivatives.dtau_dq",
+        at,
+        &data.dtau_dq,
+        &d.rnea.dtau_dq,
+    );
+    report.check_mat(
+        "rnea_derivatives.dtau_dv",
+        at,
+        &data.dtau_dv,
+        &d.rnea.dtau_dv,
+    );
+    report.check_tol(
+        "rnea_derivatives.m",
+        at,
+        &row_major(&data.m),
+        &st.mass_matrix,
+        DRTOL,
+    );
+    let fx = &d.rnea.fext;
+    assert_eq!(fx.len(), 6 * model.njoints, "fext: one force per joint");
+    let fext: Vec<Force> = (0..model.njoints)
+        .map(|j| Force {
+            linear: Vector3::new(fx[6 * j], fx[6 * j + 1], fx[6 * j + 2]),
+            angular: Vector3::new(fx[6 * j + 3], fx[6 * j + 4], fx[6 * j + 5]),
+        })
+        .collect();
+    rnea_derivatives(model, data, &q, &v, &a, Some(&fext));
+    report.check_tol(
+        "rnea_derivatives.tau (fext)",
+        at,
+        data.tau.as_slice(),
+        &d.rnea.tau_fext,
+        DRTOL,
+    );
+    report.check_mat(
+        "rnea_derivatives.dtau_dq (fext)",
+        at,
+        &data.dtau_dq,
+        &d.rnea.dtau_dq_fext,
+    );
+    // External forces in joint frames do not depend on v: the golden ∂τ/∂v is the one without them.
+    report.check_mat(
+        "rnea_derivatives.dtau_dv (fext)",
+        at,
+        &data.dtau_dv,
+        &d.rnea.dtau_dv,
+    );
+
+    // ABA derivatives.
+    if aba_derivatives(model, data, &q, &v, &tau) {
+        report.check_mat("aba_derivatives.ddq_dq", at, &data.ddq_dq, &d.aba.ddq_dq);
+        report.check_mat("aba_derivatives.ddq_dv", at, &data.ddq_dv, &d.aba.ddq_dv);
+        report.check_mat("aba_derivatives.minv", at, &data.minv, &d.aba.minv);
+    } else {
+        report.failures.push(format!(
+            "aba_derivatives at {at}: M is not positive definite"
+        ));
+    }
+
+    // Configuration space.
+    let c = &d.configuration;
+    let (dv, q1) = (dvec(&c.dv), dvec(&c.q1));
+    let mut j = DMatrix::zeros(nv, nv);
+    jintegrate(model, &q, &dv, Argument::First, &mut j);
+    report.check_mat("jintegrate (q)", at, &j, &c.integrate_dq);
+    jintegrate(model, &q, &dv, Argument::Second, &mut j);
+    report.check_mat("jintegrate (v)", at, &j, &c.integrate_dv);
+    jdifference(model, &q, &q1, Argument::First, &mut j);
+    report.check_mat("jdifference (q0)", at, &j, &c.difference_dq0);
+    jdifference(model, &q, &q1, Argument::Second, &mut j);
+    report.check_mat("jdifference (q1)", at, &j, &c.difference_dq1);
+
+    // Frame velocity and acceleration derivatives.
+    forward_kinematics_derivatives(model, data, &q, &v, &a);
+    let (mut d1, mut d2, mut d3) = (
+        Matrix6xX::zeros(nv),
+        Matrix6xX::zeros(nv),
+        Matrix6xX::zeros(nv),
+    );
+    for name in &golden.derivative_frames {
+        let Some(fid) = model.frame_id(name) else {
+            report
+                .failures
+                .push(format!("the Rust model has no frame {name}"));
+            continue;
+        };
+        let Some(fd) = d.frames.get(name) else {
+            report
+                .failures
+                .push(format!("{at}: no derivative record for frame {name}"));
+            continue;
+        };
+        let at = format!("{at}, {name}");
+        frame_velocity_derivatives(model, data, fid, ReferenceFrame::Local, &mut d1, &mut d2);
+        report.check_mat(
+            "frame_velocity_derivatives.local.dq",
+            &at,
+            &d1,
+            &fd.velocity_local_dq,
+        );
+        report.check_mat(
+            "frame_velocity_derivatives.local.dv",
+            &at,
+            &d2,
+            &fd.velocity_local_dv,
+        );
+        frame_velocity_derivatives(
+            model,
+            data,
+            fid,
+            ReferenceFrame::LocalWorldAligned,
+            &mut d1,
+            &mut d2,
+        );
+        report.check_mat(
+            "frame_velocity_derivatives.lwa.dq",
+            &at,
+            &d1,
+            &fd.velocity_lwa_dq,
+        );
+        report.check_mat(
+            "frame_velocity_derivatives.lwa.dv",
+            &at,
+            &d2,
+            &fd.velocity_lwa_dv,
+        );
+        frame_acceleration_derivatives(model, data, fid, &mut d1, &mut d2, &mut d3);
+        report.check_mat(
+            "frame_acceleration_derivatives.dv_dq",
+            &at,
+            &d1,
+            &fd.velocity_local_dq,
+        );
+        report.check_mat(
+            "frame_acceleration_derivatives.da_dq",
+            &at,
+            &d2,
+            &fd.acceleration_local_dq,
+        );
+        report.check_mat(
+            "frame_acceleration_derivatives.da_dv",
+            &at,
+            &d3,
+            &fd.acceleration_local_dv,
+        );
+    }
+}
+
+/// The states a set of golden files held.
+#[derive(Default)]
+struct Coverage {
+    /// Indices of the states in the generator's sequence.
+    states: Vec<usize>,
+    /// Indices of those with derivatives.
+    with_derivatives: Vec<usize>,
+}
+
 /// Loads one golden file and compares everything in it.
-fn run(path: &Path) -> Report {
+fn run(path: &Path, coverage: &mut Coverage) -> (Report, String) {
     let (golden, model) = load(path);
     let mut report = Report::default();
+    let file = path
+        .file_name()
+        .and_then(|n| n.to_str())
+        .unwrap_or("?")
+        .to_string();
+    let title = format!(
+        "{file} (Pinocchio {}, nq {}, nv {}, {} states, {} with derivatives)",
+        golden.pinocchio_version,
+        golden.model.nq,
+        golden.model.nv,
+        golden.states.len(),
+        golden
+            .states
+            .iter()
+            .filter(|s| s.derivatives.is_some())
+            .count()
+    );
     check_model(&golden, &model, &mut report);
     if !report.failures.is_empty() {
         // Indices would not line up: stop at the structural mismatch.
-        return report;
+        return (report, title);
     }
     let mut data = Data::new(&model);
     for k in 0..golden.states.len() {
         check_state(&golden, &model, &mut data, k, &mut report);
+        let st = &golden.states[k];
+        let index = st.index.unwrap_or(k);
+        coverage.states.push(index);
+        if st.derivatives.is_some() {
+            coverage.with_derivatives.push(index);
+        }
     }
-    report.print(&format!(
-        "{} (Pinocchio {}, nq {}, nv {}, {} states): worst error per quantity",
-        path.file_name().and_then(|n| n.to_str()).unwrap_or("?"),
-        golden.pinocchio_version,
-        golden.model.nq,
-        golden.model.nv,
-        golden.states.len()
-    ));
-    report
+    (report, title)
 }
 
-/// The golden files that have a test of their own below.
-const NAMED: [&str; 3] = [
-    "toy_humanoid_golden.json",
-    "s01_golden.json",
-    "s01_far_golden.json",
-];
+impl Report {
+    /// Adds another file's results: the worst error per quantity over both, the failures prefixed by `file`.
+    fn merge(&mut self, other: Report, file: &str) {
+        for (name, w) in other.worst {
+            let e = self.worst.entry(name).or_default();
+            let count = e.count + w.count;
+            if w.rel >= e.rel {
+                *e = w;
+            }
+            e.count = count;
+        }
+        self.failures
+            .extend(other.failures.into_iter().map(|f| format!("{file}: {f}")));
+    }
+}
 
 fn data_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -556,18 +994,52 @@ fn data_dir() -> PathBuf {
         .join("data")
 }
 
-/// Checks the given golden files and panics with every failed comparison.
-fn assert_matches(files: &[PathBuf]) {
-    let mut failures = Vec::new();
+/// The golden files of the default subject s01 near the origin: its states are split over
+/// `s01_part<N>_golden.json` files to keep each file under 4 MB.
+fn s01_parts() -> Vec<PathBuf> {
+    golden_files_in(&data_dir())
+        .into_iter()
+        .filter(|p| is_s01_part(p))
+        .collect()
+}
+
+fn is_s01_part(p: &Path) -> bool {
+    p.file_name()
+        .and_then(|n| n.to_str())
+        .is_some_and(|n| n.starts_with("s01_part") && n.ends_with("_golden.json"))
+}
+
+/// Whether a golden file of `tests/data` has a test of its own below.
+fn is_named(p: &Path) -> bool {
+    let name = p.file_name().and_then(|f| f.to_str()).unwrap_or("");
+    p.parent() == Some(data_dir().as_path())
+        && (is_s01_part(p) || ["toy_humanoid_golden.json", "s01_far_golden.json"].contains(&name))
+}
+
+/// Checks the given golden files, prints the worst error per quantity over all of them and panics with every
+/// failed comparison; returns the states they held.
+fn assert_matches(title: &str, files: &[PathBuf]) -> Coverage {
+    let mut coverage = Coverage::default();
+    let mut all = Report::default();
+    let mut titles = Vec::new();
     for path in files {
-        let report = run(path);
-        let name = path
+        let (report, t) = run(path, &mut coverage);
+        let file = path
             .file_name()
             .and_then(|n| n.to_str())
             .unwrap_or("?")
             .to_string();
-        failures.extend(report.failures.into_iter().map(|f| format!("{name}: {f}")));
+        all.merge(report, &file);
+        titles.push(t);
     }
+    if files.is_empty() {
+        return coverage;
+    }
+    all.print(&format!(
+        "{title}: worst error per quantity over\n  {}",
+        titles.join("\n  ")
+    ));
+    let failures = &all.failures;
     if !failures.is_empty() {
         let shown = failures.len().min(40);
         panic!(
@@ -576,25 +1048,54 @@ fn assert_matches(files: &[PathBuf]) {
             failures[..shown].join("\n")
         );
     }
+    coverage
 }
 
 /// The hand-written toy humanoid (`toy_humanoid.urdf`).
 #[test]
 fn toy_humanoid_matches_pinocchio() {
-    assert_matches(&[data_dir().join("toy_humanoid_golden.json")]);
+    let c = assert_matches(
+        "toy humanoid",
+        &[data_dir().join("toy_humanoid_golden.json")],
+    );
+    assert!(
+        c.with_derivatives.len() >= 20,
+        "toy: {} states with derivatives",
+        c.with_derivatives.len()
+    );
 }
 
-/// The default subject s01 (`s01.urdf`, generated by `gait model build`), base within 1 m of the world origin.
+/// The default subject s01 (`s01.urdf`, generated by `gait model build`), base within 1 m of the world origin:
+/// at least 20 states, all with derivatives, over the `s01_part*` files.
 #[test]
 fn s01_matches_pinocchio() {
-    assert_matches(&[data_dir().join("s01_golden.json")]);
+    let files = s01_parts();
+    assert!(!files.is_empty(), "no s01_part*_golden.json in tests/data");
+    let mut c = assert_matches("s01", &files);
+    c.states.sort_unstable();
+    let n = c.states.len();
+    assert!(n >= 20, "s01: only {n} golden states");
+    assert!(
+        c.states.windows(2).all(|w| w[0] != w[1]),
+        "s01: a state is in two part files: {:?}",
+        c.states
+    );
+    assert_eq!(
+        c.with_derivatives.len(),
+        n,
+        "s01: every state must carry derivatives"
+    );
 }
 
 /// The same joint states of s01 with the base up to 10 m from the world origin in each axis, as after a few
 /// strides of walking: Pinocchio's results do not depend on where the model stands.
 #[test]
 fn s01_far_from_origin_matches_pinocchio() {
-    assert_matches(&[data_dir().join("s01_far_golden.json")]);
+    let c = assert_matches(
+        "s01 far from the origin",
+        &[data_dir().join("s01_far_golden.json")],
+    );
+    assert!(!c.with_derivatives.is_empty(), "s01_far: no derivatives");
 }
 
 /// Any other golden file in `tests/data`, and those in `GAIT_GOLDEN_EXTRA_DIR`.
@@ -602,14 +1103,9 @@ fn s01_far_from_origin_matches_pinocchio() {
 fn other_golden_files_match_pinocchio() {
     let files: Vec<PathBuf> = golden_files()
         .into_iter()
-        .filter(|p| {
-            p.parent() != Some(data_dir().as_path())
-                || !NAMED
-                    .iter()
-                    .any(|n| p.file_name().and_then(|f| f.to_str()) == Some(n))
-        })
+        .filter(|p| !is_named(p))
         .collect();
-    assert_matches(&files);
+    assert_matches("other golden files", &files);
 }
 
 /// The comparison itself must be able to fail: a golden value moved by more than the tolerance is reported.
@@ -628,6 +1124,15 @@ fn a_perturbed_golden_value_is_caught() {
         .lambda;
     let scale = lambda.iter().fold(1.0f64, |m, x| m.max(x.abs()));
     lambda[0] += 1e-7 * scale;
+    // Derivatives are compared to 1e-8: a move of 1e-7 relative must be caught too.
+    let d = st.derivatives.as_mut().expect("derivatives at state 0");
+    for m in [
+        &mut d.rnea.dtau_dq,
+        &mut d.contacts.values_mut().next().expect("a contact set").da_dq,
+    ] {
+        let scale = m.values.iter().fold(1.0f64, |s, x| s.max(x.abs()));
+        m.values[m.cols + 1] += 1e-7 * scale;
+    }
     let mut perturbed = Report::default();
     check_state(&golden, &model, &mut data, 0, &mut perturbed);
     let new = &perturbed.failures;
@@ -645,4 +1150,30 @@ fn a_perturbed_golden_value_is_caught() {
             .any(|f| f.contains("].lambda at state 0")),
         "{new:?}"
     );
+    for q in ["rnea_derivatives.dtau_dq at state 0", "].da_dq at state 0"] {
+        assert!(
+            perturbed.failures.iter().any(|f| f.contains(q)),
+            "{q}: {new:?}"
+        );
+    }
+}
+
+/// The base64 matrix encoding decodes to the float64 values the generator wrote (numpy's `'<f8'` bytes).
+#[test]
+fn base64_matrices_decode() {
+    // [[1.0, -2.5], [0.1, 0.0]], row-major little-endian float64, as `base64.b64encode` gives it.
+    let raw: Mat = serde_json::from_str(
+        r#"{"rows": 2, "cols": 2, "f64le": "AAAAAAAA8D8AAAAAAAAEwJqZmZmZmbk/AAAAAAAAAAA="}"#,
+    )
+    .expect("decodes");
+    assert_eq!(raw.values, vec![1.0, -2.5, 0.1, 0.0]);
+    let text: Mat =
+        serde_json::from_str(r#"{"rows": 1, "cols": 2, "data": [3.0, 4.0]}"#).expect("decodes");
+    assert_eq!((text.rows, text.cols, text.values), (1, 2, vec![3.0, 4.0]));
+    assert!(serde_json::from_str::<Mat>(r#"{"rows": 2, "cols": 2, "data": [3.0]}"#).is_err());
+    assert!(serde_json::from_str::<Mat>(r#"{"rows": 1, "cols": 1, "f64le": "AAAA"}"#).is_err());
+    assert!(base64_decode("AAA*").is_err());
+    // Padding: 1 and 2 bytes.
+    assert_eq!(base64_decode("/w==").unwrap(), vec![255]);
+    assert_eq!(base64_decode("AAE=").unwrap(), vec![0, 1]);
 }
