@@ -223,6 +223,20 @@ pub enum EventError {
         /// The typical step.
         expected: f64,
     },
+    /// Times do not increase.
+    #[error(
+        "{file}: sample {index} at t = {time} s does not come after the previous one (t = {previous} s)"
+    )]
+    NotIncreasing {
+        /// The input.
+        file: String,
+        /// Index of the sample.
+        index: usize,
+        /// Its time.
+        time: f64,
+        /// The previous time.
+        previous: f64,
+    },
     /// A value is NaN or infinite.
     #[error("{file}: {what} at sample {index} is not finite ({value})")]
     NotFinite {
@@ -783,12 +797,11 @@ pub fn events_from_contacts(
             });
         }
         if i > 0 && !(*t > times[i - 1]) {
-            return Err(EventError::Sampling {
+            return Err(EventError::NotIncreasing {
                 file: file.to_string(),
                 index: i,
                 time: *t,
-                step: t - times[i - 1],
-                expected: f64::NAN,
+                previous: times[i - 1],
             });
         }
     }
@@ -837,10 +850,16 @@ mod tests {
 
     #[test]
     fn lowpass_keeps_constants_and_lines() {
+        let c = vec![0.3; 100];
+        for y in lowpass_zero_phase(&c, 10.0, 200.0) {
+            assert!((y - 0.3).abs() < 1e-12, "{y}");
+        }
+        // A ramp of 2 m/s: its end transients (the padding absorbs most of them) stay below 0.1 mm.
         let x: Vec<f64> = (0..100).map(|i| 0.3 + 0.01 * i as f64).collect();
         let y = lowpass_zero_phase(&x, 10.0, 200.0);
-        for (a, b) in x.iter().zip(&y) {
-            assert!((a - b).abs() < 1e-9, "{a} {b}");
+        for (i, (a, b)) in x.iter().zip(&y).enumerate() {
+            let tol = if (25..75).contains(&i) { 1e-5 } else { 1e-4 };
+            assert!((a - b).abs() < tol, "{i}: {a} {b}");
         }
     }
 
@@ -870,13 +889,27 @@ mod tests {
         ];
         let left = vec![c(true, true); 8];
         let ev = events_from_contacts(&t, &right, &left, "plan").unwrap();
-        assert_eq!(ev.times(Side::Right, EventKind::HeelStrike), vec![0.1, 0.7]);
-        assert_eq!(ev.times(Side::Right, EventKind::FootFlat), vec![0.2, 0.7]);
-        assert_eq!(ev.times(Side::Right, EventKind::HeelOff), vec![0.4]);
-        assert_eq!(ev.times(Side::Right, EventKind::ToeOff), vec![0.5]);
+        let same = |a: Vec<f64>, b: &[f64]| {
+            assert_eq!(a.len(), b.len(), "{a:?} {b:?}");
+            for (x, y) in a.iter().zip(b) {
+                assert!((x - y).abs() < 1e-12, "{a:?} {b:?}");
+            }
+        };
+        same(ev.times(Side::Right, EventKind::HeelStrike), &[0.1, 0.7]);
+        same(ev.times(Side::Right, EventKind::FootFlat), &[0.2, 0.7]);
+        same(ev.times(Side::Right, EventKind::HeelOff), &[0.4]);
+        same(ev.times(Side::Right, EventKind::ToeOff), &[0.5]);
         assert!(ev.times(Side::Left, EventKind::HeelStrike).is_empty());
         let e = events_from_contacts(&t, &right[..3], &left, "plan").unwrap_err();
         assert!(e.to_string().contains("right contact flags has 3 samples"));
+        let mut back = t.clone();
+        back[4] = 0.1;
+        let e = events_from_contacts(&back, &right, &left, "plan").unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("sample 4 at t = 0.1 s does not come after"),
+            "{e}"
+        );
     }
 
     #[test]
