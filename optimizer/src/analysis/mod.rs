@@ -9,7 +9,7 @@
 //! - [`stats`]: Shapiro–Wilk (via the `normality` crate, a port of SciPy's `swilk`), Student / Welch / one-sample
 //!   t-tests and TOST (t distribution from `statrs`), and [`stats::compare_rom`], the test the report uses.
 //! - [`agreement`]: RMSE and Pearson correlation of a simulated vs a reference curve.
-//! - [`reference`]: readers of the derived CSVs, the paper's Table I as a const table, and the condensed
+//! - [`reference`](mod@reference): readers of the derived CSVs, the paper's Table I as a const table, and the condensed
 //!   reference file `models/reference/gait_reference.toml` that the pipeline reads without `../shared`.
 //! - [`kinetics`]: torques in N·m/kg and forces in body weights.
 //!
