@@ -54,6 +54,9 @@ pub struct Solver {
     qxx: Vec<DMatrix<f64>>,
     qxu: Vec<DMatrix<f64>>,
     fxt_vxx: DMatrix<f64>,
+    fx_t: DMatrix<f64>,
+    quu_inv: DMatrix<f64>,
+    fu_t: Vec<DMatrix<f64>>,
     fut_vxx: Vec<DMatrix<f64>>,
     quu_k: Vec<DVector<f64>>,
     tmp_ndx: DVector<f64>,
@@ -100,6 +103,12 @@ impl Solver {
             qxx: (0..t).map(|_| DMatrix::zeros(ndx, ndx)).collect(),
             qxu: nus.iter().map(|&n| DMatrix::zeros(ndx, n)).collect(),
             fxt_vxx: DMatrix::zeros(ndx, ndx),
+            fx_t: DMatrix::zeros(ndx, ndx),
+            quu_inv: DMatrix::zeros(
+                nus.iter().copied().max().unwrap_or(0),
+                nus.iter().copied().max().unwrap_or(0),
+            ),
+            fu_t: nus.iter().map(|&n| DMatrix::zeros(n, ndx)).collect(),
             fut_vxx: nus.iter().map(|&n| DMatrix::zeros(n, ndx)).collect(),
             quu_k: nus.iter().map(|&n| DVector::zeros(n)).collect(),
             tmp_ndx: DVector::zeros(ndx),
@@ -194,14 +203,17 @@ impl Solver {
             let d = &p.running_data[t];
             let (vx_next, vxx_next) = (&self.vx[t + 1], &self.vxx[t + 1]);
             // Q-function expansion.
-            self.fxt_vxx.gemm_tr(1.0, &d.fx, vxx_next, 0.0);
+            // Transpose first: nalgebra's blocked kernel only serves plain products.
+            d.fx.transpose_to(&mut self.fx_t);
+            self.fxt_vxx.gemm(1.0, &self.fx_t, vxx_next, 0.0);
             self.qxx[t].copy_from(&d.lxx);
             self.qxx[t].gemm(1.0, &self.fxt_vxx, &d.fx, 1.0);
             self.qx[t].copy_from(&d.lx);
             self.qx[t].gemv_tr(1.0, &d.fx, vx_next, 1.0);
             let nu = d.fu.ncols();
             if nu > 0 {
-                self.fut_vxx[t].gemm_tr(1.0, &d.fu, vxx_next, 0.0);
+                d.fu.transpose_to(&mut self.fu_t[t]);
+                self.fut_vxx[t].gemm(1.0, &self.fu_t[t], vxx_next, 0.0);
                 self.quu[t].copy_from(&d.luu);
                 self.quu[t].gemm(1.0, &self.fut_vxx[t], &d.fu, 1.0);
                 self.qxu[t].copy_from(&d.lxu);
@@ -225,13 +237,14 @@ impl Solver {
             }
             // Symmetrize and regularize.
             let n = self.vxx[t].nrows();
+            let v = self.vxx[t].as_mut_slice();
             for i in 0..n {
                 for j in 0..i {
-                    let s = 0.5 * (self.vxx[t][(i, j)] + self.vxx[t][(j, i)]);
-                    self.vxx[t][(i, j)] = s;
-                    self.vxx[t][(j, i)] = s;
+                    let s = 0.5 * (v[i + j * n] + v[j + i * n]);
+                    v[i + j * n] = s;
+                    v[j + i * n] = s;
                 }
-                self.vxx[t][(i, i)] += self.preg;
+                v[i + i * n] += self.preg;
             }
             if !self.is_feasible {
                 let (vx, vxx, fs) = (&mut self.vx[t], &self.vxx[t], &self.fs[t]);
@@ -257,10 +270,12 @@ impl Solver {
             self.chol[t] = self.quu[t].clone();
             return false;
         };
-        self.k[t].copy_from(&self.qu[t]);
-        c.solve_mut(&mut self.k[t]);
-        self.qxu[t].transpose_to(&mut self.gains[t]);
-        c.solve_mut(&mut self.gains[t]);
+        // Quu⁻¹ (nu triangular solves), then k and K by products: cheaper than ndx + 1 solves.
+        self.quu_inv.fill_with_identity();
+        c.solve_mut(&mut self.quu_inv);
+        self.k[t].gemv(1.0, &self.quu_inv, &self.qu[t], 0.0);
+        self.qxu[t].transpose_to(&mut self.box_scratch[t].qxu_t);
+        self.gains[t].gemm(1.0, &self.quu_inv, &self.box_scratch[t].qxu_t, 0.0);
         self.chol[t] = c.unpack();
         true
     }

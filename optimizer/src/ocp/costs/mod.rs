@@ -74,6 +74,20 @@ pub trait Residual: Send + Sync {
         u: Option<&DVector<f64>>,
         s: &Shared,
     );
+    /// Adds `w·Rxᵀa_r` to `lx` and the Gauss–Newton `w·Rxᵀ diag(a_rr) Rx` to `lxx` exploiting the residual's
+    /// structure, and returns true; or returns false to let the cost sum use dense products (the default).
+    fn accumulate_gauss_newton(
+        &self,
+        rx: &DMatrix<f64>,
+        a_r: &DVector<f64>,
+        a_rr: &DVector<f64>,
+        w: f64,
+        lx: &mut DVector<f64>,
+        lxx: &mut DMatrix<f64>,
+    ) -> bool {
+        let _ = (rx, a_r, a_rr, w, lx, lxx);
+        false
+    }
     /// A short description for `problem.json` (kind and target).
     fn describe(&self) -> serde_json::Value {
         serde_json::Value::Null
@@ -111,6 +125,8 @@ pub struct CostItemData {
     /// `diag(a_rr)·Rx` scratch.
     arr_rx: DMatrix<f64>,
     arr_ru: DMatrix<f64>,
+    rx_t: DMatrix<f64>,
+    ru_t: DMatrix<f64>,
     ws: Box<dyn Any + Send + Sync>,
 }
 
@@ -137,6 +153,20 @@ pub struct CostSumData {
     pub lxu: DMatrix<f64>,
     /// `∂²l/∂u²`.
     pub luu: DMatrix<f64>,
+}
+
+/// `out = diag(s)·m` for a column-major `m` with `nr` rows.
+fn scale_rows(m: &DMatrix<f64>, s: &DVector<f64>, out: &mut DMatrix<f64>, nr: usize) {
+    let s = s.as_slice();
+    for (col_out, col_in) in out
+        .as_mut_slice()
+        .chunks_exact_mut(nr)
+        .zip(m.as_slice().chunks_exact(nr))
+    {
+        for ((o, i), w) in col_out.iter_mut().zip(col_in).zip(s) {
+            *o = i * w;
+        }
+    }
 }
 
 impl CostSum {
@@ -191,6 +221,8 @@ impl CostSum {
                         cost: 0.0,
                         arr_rx: DMatrix::zeros(nr, ndx),
                         arr_ru: DMatrix::zeros(nr, nu),
+                        rx_t: DMatrix::zeros(ndx, nr),
+                        ru_t: DMatrix::zeros(nu, nr),
                         ws: i.residual.create_workspace(),
                     }
                 })
@@ -254,22 +286,28 @@ impl CostSum {
             item.activation
                 .derivatives(&id.r, &mut id.a_r, &mut id.a_rr);
             let w = item.weight;
-            d.lx.gemv_tr(w, &id.rx, &id.a_r, 1.0);
-            for c in 0..id.rx.ncols() {
-                for r in 0..id.rx.nrows() {
-                    id.arr_rx[(r, c)] = id.a_rr[r] * id.rx[(r, c)];
-                }
+            let nr = id.r.len();
+            let depends_on_u = u.is_some() && item.residual.depends_on_u();
+            let structured = !depends_on_u
+                && item
+                    .residual
+                    .accumulate_gauss_newton(&id.rx, &id.a_r, &id.a_rr, w, &mut d.lx, &mut d.lxx);
+            if !structured {
+                d.lx.gemv_tr(w, &id.rx, &id.a_r, 1.0);
+                scale_rows(&id.rx, &id.a_rr, &mut id.arr_rx, nr);
+                // Transposes first: nalgebra's blocked kernel only serves plain products.
+                id.rx.transpose_to(&mut id.rx_t);
+                d.lxx.gemm(w, &id.rx_t, &id.arr_rx, 1.0);
             }
-            d.lxx.gemm_tr(w, &id.rx, &id.arr_rx, 1.0);
-            if u.is_some() && item.residual.depends_on_u() {
-                d.lu.gemv_tr(w, &id.ru, &id.a_r, 1.0);
-                for c in 0..id.ru.ncols() {
-                    for r in 0..id.ru.nrows() {
-                        id.arr_ru[(r, c)] = id.a_rr[r] * id.ru[(r, c)];
-                    }
+            if depends_on_u {
+                if structured {
+                    id.rx.transpose_to(&mut id.rx_t);
                 }
-                d.luu.gemm_tr(w, &id.ru, &id.arr_ru, 1.0);
-                d.lxu.gemm_tr(w, &id.rx, &id.arr_ru, 1.0);
+                d.lu.gemv_tr(w, &id.ru, &id.a_r, 1.0);
+                scale_rows(&id.ru, &id.a_rr, &mut id.arr_ru, nr);
+                id.ru.transpose_to(&mut id.ru_t);
+                d.luu.gemm(w, &id.ru_t, &id.arr_ru, 1.0);
+                d.lxu.gemm(w, &id.rx_t, &id.arr_ru, 1.0);
             }
         }
     }

@@ -58,6 +58,55 @@ impl Residual for ResidualState {
         rx.copy_from(&ws.j);
     }
 
+    fn accumulate_gauss_newton(
+        &self,
+        rx: &DMatrix<f64>,
+        a_r: &DVector<f64>,
+        a_rr: &DVector<f64>,
+        w: f64,
+        lx: &mut DVector<f64>,
+        lxx: &mut DMatrix<f64>,
+    ) -> bool {
+        // Rx = Jdiff is block diagonal: a 6×6 block per free-flyer, 1 elsewhere.
+        let State::Multibody { model } = &self.state else {
+            return false;
+        };
+        let nv = model.nv;
+        let mut blocks = 0;
+        for j in 1..model.njoints {
+            if let crate::multibody::JointKind::FreeFlyer = model.kinds[j] {
+                let o = model.idx_v[j];
+                for c in 0..6 {
+                    let mut g = 0.0;
+                    for r in 0..6 {
+                        g += rx[(o + r, o + c)] * a_r[o + r];
+                    }
+                    lx[o + c] += w * g;
+                    for c2 in 0..6 {
+                        let mut h = 0.0;
+                        for r in 0..6 {
+                            h += rx[(o + r, o + c)] * a_rr[o + r] * rx[(o + r, o + c2)];
+                        }
+                        lxx[(o + c, o + c2)] += w * h;
+                    }
+                }
+                blocks += 6;
+            }
+        }
+        let _ = blocks;
+        for k in 0..2 * nv {
+            let j = model.joint_of_v[k % nv];
+            if k < nv && matches!(model.kinds[j], crate::multibody::JointKind::FreeFlyer) {
+                continue;
+            }
+            // Diagonal entries: ±1.
+            let d = rx[(k, k)];
+            lx[k] += w * d * a_r[k];
+            lxx[(k, k)] += w * d * d * a_rr[k];
+        }
+        true
+    }
+
     fn describe(&self) -> serde_json::Value {
         serde_json::json!({ "kind": "state", "reference": self.reference.as_slice() })
     }
