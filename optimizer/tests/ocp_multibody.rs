@@ -268,3 +268,43 @@ fn whole_body_holds_a_com_target_on_two_feet() {
     );
     let _ = rng(0);
 }
+
+#[test]
+fn impulse_model_matches_finite_differences() {
+    use gait_optimizer::ocp::impulse::ActionModelImpulse;
+    let model = Arc::new(random_model(12, 43));
+    let state = State::multibody(model.clone());
+    let mut r = rng(44);
+    let mut data = Data::new(&model);
+    for _ in 0..3 {
+        let x = state.random(&mut r);
+        let q = x.rows(0, model.nq).into_owned();
+        forward_kinematics(&model, &mut data, &q);
+        update_frame_placements(&model, &mut data);
+        let contacts: Vec<NamedContact> = [
+            ("tip_11", ContactKind::Placement6D),
+            ("tip_12", ContactKind::Point3D),
+        ]
+        .iter()
+        .map(|&(n, kind)| {
+            let frame = model.frame_id(n).unwrap();
+            NamedContact {
+                name: n.into(),
+                contact: RigidContact {
+                    kind,
+                    frame,
+                    reference: data.o_mf[frame],
+                    gains: [0.0, 0.0],
+                },
+            }
+        })
+        .collect();
+        let xref = state.random(&mut r);
+        let m = ActionModelImpulse::new(
+            model.clone(),
+            contacts,
+            regularization(&state, 0, xref, 1.0, 0.0),
+        );
+        check_action_model(&m, &x, &DVector::zeros(0), 1e-6);
+    }
+}

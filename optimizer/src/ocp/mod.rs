@@ -5,6 +5,7 @@
 pub mod action;
 pub mod contact_fwd;
 pub mod costs;
+pub mod impulse;
 pub mod integrated;
 pub mod lq;
 pub mod numdiff;
