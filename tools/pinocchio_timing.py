@@ -1,21 +1,29 @@
 #!/usr/bin/env python3
-"""Pinocchio's speed on a URDF model, as a yardstick for gaitopt's Rust dynamics.
+"""Pinocchio's speed on a URDF model, as a yardstick for gaitopt's Rust dynamics (`gait bench dynamics`).
 
 Usage:
-    python3 tools/pinocchio_timing.py URDF [--calls 2000] [--contacts sole_r,sole_l] [--seed 1]
+    python3 tools/pinocchio_timing.py URDF [--calls 2000] [--contacts sole_r,sole_l] [--gains 100,20] [--seed 1]
+        [--json]
 
 For each algorithm, prints the median wall time per call (µs) over CALLS calls on the model (free-flyer root, as
 `pin.buildModelFromUrdf(URDF, pin.JointModelFreeFlyer())`), the median of the same call on a one-body free-flyer
 model (the Python binding overhead plus a trivial computation), and their difference, the estimate of the C++
-cost. Contact dynamics uses two 6D contacts (LOCAL frames) at the named frames, through `pin.constraintDynamics`
-(Pinocchio's proximal contact solver, zero compliance), then `pin.computeConstraintDynamicsDerivatives`; the KKT row
-is `pin.forwardDynamics` with a given contact Jacobian and drift (it calls computeAllTerms inside). Its overhead
-model has one 6D contact on its single body.
+cost. Contact dynamics uses two 6D contacts (LOCAL frames) at the named frames, held at their placements of the
+timed state with Baumgarte gains KP, KD (as `gait bench dynamics` does), through `pin.constraintDynamics`
+(Pinocchio's proximal contact solver, zero compliance, one iteration), then
+`pin.computeConstraintDynamicsDerivatives`; the KKT row is `pin.forwardDynamics` with a given contact Jacobian and
+drift (it calls computeAllTerms inside). Its overhead model has one 6D contact on its single body.
+
+With --json, prints instead {"pinocchio_version", "urdf", "nq", "nv", "calls", "seed", "rows": [{"key", "name",
+"model_us", "overhead_us", "net_us"}]}: the input of `gait bench dynamics --pinocchio FILE`, which matches the rows
+by key (rnea, crba, aba, rnea_derivatives, aba_derivatives, contact_dynamics, contact_dynamics_derivatives;
+forward_dynamics_kkt has no gaitopt counterpart).
 
 The numbers depend on the machine and its load: do not commit them.
 """
 
 import argparse
+import json
 import statistics
 import sys
 import time
@@ -55,26 +63,33 @@ def frame_id(model, name):
     sys.exit(f"model has no frame named {name!r}")
 
 
-def contact_models(model, frames):
-    """6D rigid contacts (LOCAL) at `frames`."""
+def contact_models(model, data, q, frames, gains):
+    """6D rigid contacts (LOCAL) at `frames`, held at their placements at q by Baumgarte gains."""
+    pin.forwardKinematics(model, data, q)
+    pin.updateFramePlacements(model, data)
     out = []
     for name in frames:
-        f = model.frames[frame_id(model, name)]
-        out.append(pin.RigidConstraintModel(pin.ContactType.CONTACT_6D, model, f.parentJoint, f.placement, pin.LOCAL))
+        fid = frame_id(model, name)
+        f = model.frames[fid]
+        c = pin.RigidConstraintModel(
+            pin.ContactType.CONTACT_6D, model, f.parentJoint, f.placement, 0, data.oMf[fid].copy(), pin.LOCAL
+        )
+        c.m_baumgarte_parameters.Kp = gains[0]
+        c.m_baumgarte_parameters.Kd = gains[1]
+        out.append(c)
     return out
 
 
-def benchmarks(model, frames, rng):
-    """name → zero-argument callable, on `model` at one random state."""
+def benchmarks(model, frames, gains, rng):
+    """[(key, name, zero-argument callable)] on `model` at one random state."""
     data = model.createData()
     q = pin.randomConfiguration(model)
     v = rng.standard_normal(model.nv)
     a = rng.standard_normal(model.nv)
     tau = rng.standard_normal(model.nv)
 
-    contacts = contact_models(model, frames)
+    contacts = contact_models(model, data, q, frames, gains)
     cdatas = [c.createData() for c in contacts]
-    pin.initConstraintDynamics(model, data, contacts, cdatas)
     prox = pin.ProximalSettings(1e-12, 1e-12, 0.0, 1)
     cdata = model.createData()
     pin.initConstraintDynamics(model, cdata, contacts, cdatas)
@@ -84,24 +99,33 @@ def benchmarks(model, frames, rng):
     jc = np.vstack([pin.getFrameJacobian(model, data, frame_id(model, n), pin.LOCAL) for n in frames])
     gamma = rng.standard_normal(jc.shape[0])
     fdata = model.createData()
+    n = f"{len(frames)}×6D"
 
-    return {
-        "rnea": lambda: pin.rnea(model, data, q, v, a),
-        "aba": lambda: pin.aba(model, data, q, v, tau),
-        "crba": lambda: pin.crba(model, data, q),
-        "computeRNEADerivatives": lambda: pin.computeRNEADerivatives(model, data, q, v, a),
-        "computeABADerivatives": lambda: pin.computeABADerivatives(model, data, q, v, tau),
-        f"constraintDynamics ({len(frames)}×6D)": lambda: pin.constraintDynamics(
-            model, cdata, q, v, tau, contacts, cdatas, prox
+    return [
+        ("rnea", "rnea", lambda: pin.rnea(model, data, q, v, a)),
+        ("crba", "crba", lambda: pin.crba(model, data, q)),
+        ("aba", "aba", lambda: pin.aba(model, data, q, v, tau)),
+        ("rnea_derivatives", "computeRNEADerivatives", lambda: pin.computeRNEADerivatives(model, data, q, v, a)),
+        ("aba_derivatives", "computeABADerivatives", lambda: pin.computeABADerivatives(model, data, q, v, tau)),
+        (
+            "contact_dynamics",
+            f"constraintDynamics ({n})",
+            lambda: pin.constraintDynamics(model, cdata, q, v, tau, contacts, cdatas, prox),
         ),
-        f"constraintDynamics + its derivatives ({len(frames)}×6D)": lambda: (
-            pin.constraintDynamics(model, cdata, q, v, tau, contacts, cdatas, prox),
-            pin.computeConstraintDynamicsDerivatives(model, cdata, contacts, cdatas, prox),
+        (
+            "contact_dynamics_derivatives",
+            f"constraintDynamics + its derivatives ({n})",
+            lambda: (
+                pin.constraintDynamics(model, cdata, q, v, tau, contacts, cdatas, prox),
+                pin.computeConstraintDynamicsDerivatives(model, cdata, contacts, cdatas, prox),
+            ),
         ),
-        f"forwardDynamics KKT ({len(frames)}×6D, given J, γ)": lambda: pin.forwardDynamics(
-            model, fdata, q, v, tau, jc, gamma, 0.0
+        (
+            "forward_dynamics_kkt",
+            f"forwardDynamics KKT ({n}, given J, γ)",
+            lambda: pin.forwardDynamics(model, fdata, q, v, tau, jc, gamma, 0.0),
         ),
-    }
+    ]
 
 
 def main():
@@ -109,9 +133,14 @@ def main():
     ap.add_argument("urdf")
     ap.add_argument("--calls", type=int, default=2000)
     ap.add_argument("--contacts", default="sole_r,sole_l", help="two frame names for the 6D contacts")
+    ap.add_argument("--gains", default="100,20", help="Baumgarte gains KP,KD of the contacts")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--json", action="store_true", help="print JSON (for gait bench dynamics --pinocchio)")
     args = ap.parse_args()
     frames = [f for f in args.contacts.split(",") if f]
+    gains = [float(x) for x in args.gains.split(",")]
+    if len(gains) != 2:
+        sys.exit("--gains: expected KP,KD")
 
     model = pin.buildModelFromUrdf(args.urdf, pin.JointModelFreeFlyer())
     lower = model.lowerPositionLimit.copy()
@@ -121,17 +150,32 @@ def main():
     pin.seed(args.seed)
     rng = np.random.default_rng(args.seed)
 
-    full = benchmarks(model, frames, rng)
-    base = benchmarks(one_body_model(), ["tip"], rng)
+    full = benchmarks(model, frames, gains, rng)
     # The overhead of a contact call is measured with one contact on the one-body model: same calls, one contact.
-    base_by_kind = {name.split(" (")[0]: fn for name, fn in base.items()}
+    base = {key: fn for key, _, fn in benchmarks(one_body_model(), ["tip"], gains, rng)}
 
+    rows = []
+    for key, name, fn in full:
+        t = median_us(fn, args.calls)
+        t0 = median_us(base[key], args.calls)
+        rows.append({"key": key, "name": name, "model_us": t, "overhead_us": t0, "net_us": t - t0})
+
+    if args.json:
+        doc = {
+            "pinocchio_version": pin.__version__,
+            "urdf": args.urdf,
+            "nq": model.nq,
+            "nv": model.nv,
+            "calls": args.calls,
+            "seed": args.seed,
+            "rows": rows,
+        }
+        print(json.dumps(doc, indent=2))
+        return
     print(f"Pinocchio {pin.__version__}, {args.urdf}: nq={model.nq}, nv={model.nv}, {args.calls} calls, median µs/call")
     print(f"{'algorithm':<58} {'model':>9} {'one-body':>9} {'net':>9}")
-    for name, fn in full.items():
-        t = median_us(fn, args.calls)
-        t0 = median_us(base_by_kind[name.split(" (")[0]], args.calls)
-        print(f"{name:<58} {t:>9.2f} {t0:>9.2f} {t - t0:>9.2f}")
+    for r in rows:
+        print(f"{r['name']:<58} {r['model_us']:>9.2f} {r['overhead_us']:>9.2f} {r['net_us']:>9.2f}")
 
 
 if __name__ == "__main__":

@@ -3,6 +3,7 @@
 //! Subcommands: `gait model import|build|info`. Room is left for `optimize`, `validate`, `report`, `run` and
 //! `bench`, which are not implemented yet.
 
+mod bench;
 mod fsio;
 mod model;
 mod pattern;
@@ -31,7 +32,10 @@ pub enum Command {
     /// Extract, inspect and scale gait patterns (models/gaits).
     #[command(subcommand)]
     Pattern(pattern::PatternCommand),
-    // Later: Optimize, Validate, Report, Run, Bench.
+    /// Measure the speed of the rigid-body algorithms (run in release).
+    #[command(subcommand)]
+    Bench(bench::BenchCommand),
+    // Later: Optimize, Validate, Report, Run.
 }
 
 /// Parses the command line and runs it.
@@ -40,5 +44,6 @@ pub fn run() -> anyhow::Result<()> {
     match cli.command {
         Command::Model(cmd) => model::run(cmd),
         Command::Pattern(cmd) => pattern::run(cmd),
+        Command::Bench(cmd) => bench::run(cmd),
     }
 }
