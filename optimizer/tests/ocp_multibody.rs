@@ -153,8 +153,10 @@ fn integrated_models_match_finite_differences() {
                 contacts,
                 regularization(&state, nu, xref, 1.0, 1e-2),
             );
-            let m = IntegratedActionModel::euler(diff, 0.01);
             let u = DVector::from_fn(nu, |_, _| r.gen_range(-1.0..1.0));
+            let m = IntegratedActionModel::euler(diff, 0.01);
+            check_action_model(&m, &x, &u, 1e-6);
+            let m = IntegratedActionModel::rk4(m.diff, 0.01);
             check_action_model(&m, &x, &u, 1e-6);
         }
     }
@@ -172,6 +174,12 @@ const DOUBLE_PENDULUM: &str = r#"<robot name="double_pendulum">
 
 #[test]
 fn double_pendulum_swings_up() {
+    for rk4 in [false, true] {
+        swing_up(rk4);
+    }
+}
+
+fn swing_up(rk4: bool) {
     let model =
         Arc::new(Model::from_urdf_str_fixed_base(DOUBLE_PENDULUM, "double_pendulum.urdf").unwrap());
     assert_eq!((model.nq, model.nv, model.nu()), (2, 2, 2));
@@ -186,7 +194,11 @@ fn double_pendulum_swings_up() {
                 vec![],
                 regularization(&state, 2, up.clone(), 1e-2, 1e-3),
             );
-            Arc::new(IntegratedActionModel::euler(diff, 0.02)) as Arc<dyn ActionModel>
+            Arc::new(if rk4 {
+                IntegratedActionModel::rk4(diff, 0.02)
+            } else {
+                IntegratedActionModel::euler(diff, 0.02)
+            }) as Arc<dyn ActionModel>
         })
         .collect();
     let terminal_diff = DifferentialContactFwdDynamics::new(

@@ -1,6 +1,8 @@
 //! Time integration of a differential model into a discrete action model (Crocoddyl's
-//! `IntegratedActionModelEuler`): semi-implicit (symplectic) Euler, `v⁺ = v + a·dt`, `q⁺ = q ⊕ v⁺·dt`, with the
-//! running cost `l·dt`.
+//! `IntegratedActionModelEuler` and `IntegratedActionModelRK` with four stages): semi-implicit (symplectic)
+//! Euler, `v⁺ = v + a·dt`, `q⁺ = q ⊕ v⁺·dt`, with the running cost `l·dt`; or classical RK4 on the manifold,
+//! `kᵢ = (v, a)(yᵢ)`, `yᵢ = x ⊕ cᵢ·dt·kᵢ₋₁`, `x⁺ = x ⊕ dt/6·(k₀ + 2k₁ + 2k₂ + k₃)`, with the cost
+//! `dt/6·(l₀ + 2l₁ + 2l₂ + l₃)` and Gauss–Newton Hessians through the stages.
 
 use super::action::{ActionData, ActionModel};
 use super::contact_fwd::{DifferentialContactFwdDynamics, DifferentialData};
@@ -14,6 +16,8 @@ use nalgebra::{DMatrix, DVector};
 pub enum Scheme {
     /// Semi-implicit (symplectic) Euler.
     Euler,
+    /// Classical fourth-order Runge–Kutta.
+    Rk4,
 }
 
 /// A differential model integrated over one time step.
@@ -26,7 +30,26 @@ pub struct IntegratedActionModel {
     pub scheme: Scheme,
 }
 
+struct Stage {
+    d: DifferentialData,
+    y: DVector<f64>,
+    delta: DVector<f64>,
+    k: DVector<f64>,
+    dy_dx: DMatrix<f64>,
+    dy_du: DMatrix<f64>,
+    dk_dx: DMatrix<f64>,
+    dk_du: DMatrix<f64>,
+    jx: DMatrix<f64>,
+    jd: DMatrix<f64>,
+}
+
 struct Workspace {
+    rk: Vec<Stage>,
+    f: DMatrix<f64>,
+    t1: DMatrix<f64>,
+    t2: DMatrix<f64>,
+    tu: DMatrix<f64>,
+    tu2: DMatrix<f64>,
     d: DifferentialData,
     dx: DVector<f64>,
     jq_first: DMatrix<f64>,
@@ -44,9 +67,168 @@ impl IntegratedActionModel {
         }
     }
 
+    /// RK4 integration of `diff` with step `dt`.
+    pub fn rk4(diff: DifferentialContactFwdDynamics, dt: f64) -> Self {
+        IntegratedActionModel {
+            diff,
+            dt,
+            scheme: Scheme::Rk4,
+        }
+    }
+
     /// The differential data of a node's action data (to read accelerations, contact forces, kinematics).
     pub fn differential_data(data: &mut ActionData) -> &mut DifferentialData {
         &mut data.ws::<Workspace>().d
+    }
+}
+
+/// `a += s·b` for matrices.
+fn add_scaled(a: &mut DMatrix<f64>, s: f64, b: &DMatrix<f64>) {
+    for (x, y) in a.as_mut_slice().iter_mut().zip(b.as_slice()) {
+        *x += s * y;
+    }
+}
+
+const RK_C: [f64; 4] = [0.0, 0.5, 0.5, 1.0];
+const RK_W: [f64; 4] = [1.0, 2.0, 2.0, 1.0];
+
+impl IntegratedActionModel {
+    /// Stage i's tangent derivative `k = (v, a)` at `y`.
+    fn stage_k(&self, st: &mut Stage, nq: usize, nv: usize) {
+        for j in 0..nv {
+            st.k[j] = st.y[nq + j];
+            st.k[nv + j] = st.d.a[j];
+        }
+    }
+
+    fn rk4_calc(
+        &self,
+        ws: &mut Workspace,
+        x: &DVector<f64>,
+        u: Option<&DVector<f64>>,
+        xnext: &mut DVector<f64>,
+        cost: &mut f64,
+    ) {
+        let m = &*self.diff.model;
+        let (nq, nv) = (m.nq, m.nv);
+        let dt = self.dt;
+        let mut c = 0.0;
+        for i in 0..4 {
+            let (prev, rest) = ws.rk.split_at_mut(i);
+            let st = &mut rest[0];
+            if i == 0 {
+                st.delta.fill(0.0);
+                st.y.copy_from(x);
+            } else {
+                st.delta.copy_from(&prev[i - 1].k);
+                st.delta *= RK_C[i] * dt;
+                self.diff.state.integrate(x, &st.delta, &mut st.y);
+            }
+            self.diff.calc(&mut st.d, &st.y, u);
+            self.stage_k(st, nq, nv);
+            c += RK_W[i] * st.d.cost;
+        }
+        // x⁺ = x ⊕ dt/6 Σ wᵢ kᵢ (the first stage's delta buffer is free: reuse ws.rk[0].delta).
+        let (first, rest) = ws.rk.split_at_mut(1);
+        let dx = &mut first[0].delta;
+        dx.fill(0.0);
+        dx.axpy(dt / 6.0, &first[0].k, 1.0);
+        for (i, st) in rest.iter().enumerate() {
+            dx.axpy(dt / 6.0 * RK_W[i + 1], &st.k, 1.0);
+        }
+        self.diff.state.integrate(x, dx, xnext);
+        *cost = c * dt / 6.0;
+    }
+
+    fn rk4_calc_diff(
+        &self,
+        ws: &mut Workspace,
+        x: &DVector<f64>,
+        u: Option<&DVector<f64>>,
+        data: &mut ActionData,
+    ) {
+        let m = &*self.diff.model;
+        let nv = m.nv;
+        let ndx = 2 * nv;
+        let dt = self.dt;
+        let nu = self.nu();
+        data.lx.fill(0.0);
+        data.lu.fill(0.0);
+        data.lxx.fill(0.0);
+        data.lxu.fill(0.0);
+        data.luu.fill(0.0);
+        for i in 0..4 {
+            let (prev, rest) = ws.rk.split_at_mut(i);
+            let st = &mut rest[0];
+            self.diff.calc_diff(&mut st.d, &st.y, u);
+            // dy/dx, dy/du through yᵢ = x ⊕ cᵢ dt kᵢ₋₁.
+            if i == 0 {
+                st.dy_dx.fill_with_identity();
+                st.dy_du.fill(0.0);
+            } else {
+                let p = &prev[i - 1];
+                self.diff
+                    .state
+                    .jintegrate(x, &st.delta, Argument::First, &mut st.jx);
+                self.diff
+                    .state
+                    .jintegrate(x, &st.delta, Argument::Second, &mut st.jd);
+                st.dy_dx.copy_from(&st.jx);
+                st.dy_dx.gemm(RK_C[i] * dt, &st.jd, &p.dk_dx, 1.0);
+                st.dy_du.gemm(RK_C[i] * dt, &st.jd, &p.dk_du, 0.0);
+            }
+            // F(y) = [[0, I], [∂a/∂q, ∂a/∂v]]; dk/dx = F·dy/dx, dk/du = F·dy/du + [0; ∂a/∂u].
+            ws.f.fill(0.0);
+            for j in 0..nv {
+                ws.f[(j, nv + j)] = 1.0;
+            }
+            ws.f.view_mut((nv, 0), (nv, ndx)).copy_from(&st.d.fx);
+            st.dk_dx.gemm(1.0, &ws.f, &st.dy_dx, 0.0);
+            st.dk_du.gemm(1.0, &ws.f, &st.dy_du, 0.0);
+            for c in 0..nu {
+                for r in 0..nv {
+                    st.dk_du[(nv + r, c)] += st.d.fu[(r, c)];
+                }
+            }
+            // Costs through the stage: weights dt/6·wᵢ.
+            let w = dt / 6.0 * RK_W[i];
+            let cd = &st.d.costs;
+            data.lx.gemv_tr(w, &st.dy_dx, &cd.lx, 1.0);
+            data.lu.axpy(w, &cd.lu, 1.0);
+            data.lu.gemv_tr(w, &st.dy_du, &cd.lx, 1.0);
+            // Lxx += w dyᵀ Lxx dy
+            ws.t1.gemm(1.0, &cd.lxx, &st.dy_dx, 0.0);
+            st.dy_dx.transpose_to(&mut ws.t2);
+            data.lxx.gemm(w, &ws.t2, &ws.t1, 1.0);
+            // Lxu += w dy_xᵀ (Lxx dy_u + Lxu)
+            ws.tu.copy_from(&cd.lxu);
+            ws.tu.gemm(1.0, &cd.lxx, &st.dy_du, 1.0);
+            data.lxu.gemm(w, &ws.t2, &ws.tu, 1.0);
+            // Luu += w (Luu + dy_uᵀ (Lxx dy_u + Lxu) + Lxuᵀ dy_u)
+            add_scaled(&mut data.luu, w, &cd.luu);
+            ws.tu2.copy_from(&st.dy_du);
+            data.luu.gemm_tr(w, &ws.tu2, &ws.tu, 1.0);
+            data.luu.gemm_tr(w, &cd.lxu, &ws.tu2, 1.0);
+        }
+        // x⁺ = x ⊕ dx with dx = dt/6 Σ wᵢ kᵢ (stored in stage 0's delta by calc).
+        let dx = &ws.rk[0].delta;
+        self.diff
+            .state
+            .jintegrate(x, dx, Argument::First, &mut ws.t1);
+        self.diff
+            .state
+            .jintegrate(x, dx, Argument::Second, &mut ws.t2);
+        ws.f.fill(0.0);
+        let mut du = std::mem::replace(&mut ws.tu, DMatrix::zeros(0, 0));
+        du.fill(0.0);
+        for i in 0..4 {
+            add_scaled(&mut ws.f, dt / 6.0 * RK_W[i], &ws.rk[i].dk_dx);
+            add_scaled(&mut du, dt / 6.0 * RK_W[i], &ws.rk[i].dk_du);
+        }
+        data.fx.copy_from(&ws.t1);
+        data.fx.gemm(1.0, &ws.t2, &ws.f, 1.0);
+        data.fu.gemm(1.0, &ws.t2, &du, 0.0);
+        ws.tu = du;
     }
 }
 
@@ -61,7 +243,28 @@ impl ActionModel for IntegratedActionModel {
 
     fn create_data(&self) -> ActionData {
         let nv = self.diff.model.nv;
+        let (ndx, nu, nx) = (2 * nv, self.nu(), self.diff.state.nx());
+        let stages = if self.scheme == Scheme::Rk4 { 4 } else { 0 };
         let ws = Workspace {
+            rk: (0..stages)
+                .map(|_| Stage {
+                    d: self.diff.create_data(),
+                    y: DVector::zeros(nx),
+                    delta: DVector::zeros(ndx),
+                    k: DVector::zeros(ndx),
+                    dy_dx: DMatrix::zeros(ndx, ndx),
+                    dy_du: DMatrix::zeros(ndx, nu),
+                    dk_dx: DMatrix::zeros(ndx, ndx),
+                    dk_du: DMatrix::zeros(ndx, nu),
+                    jx: DMatrix::zeros(ndx, ndx),
+                    jd: DMatrix::zeros(ndx, ndx),
+                })
+                .collect(),
+            f: DMatrix::zeros(ndx, ndx),
+            t1: DMatrix::zeros(ndx, ndx),
+            t2: DMatrix::zeros(ndx, ndx),
+            tu: DMatrix::zeros(ndx, nu),
+            tu2: DMatrix::zeros(ndx, nu),
             d: self.diff.create_data(),
             dx: DVector::zeros(2 * nv),
             jq_first: DMatrix::zeros(nv, nv),
@@ -79,12 +282,17 @@ impl ActionModel for IntegratedActionModel {
             .workspace
             .downcast_mut::<Workspace>()
             .expect("integrated action data");
-        self.diff.calc(&mut ws.d, x, u);
         if u.is_none() {
+            self.diff.calc(&mut ws.d, x, u);
             data.xnext.copy_from(x);
             data.cost = ws.d.cost;
             return;
         }
+        if self.scheme == Scheme::Rk4 {
+            self.rk4_calc(ws, x, u, &mut data.xnext, &mut data.cost);
+            return;
+        }
+        self.diff.calc(&mut ws.d, x, u);
         for k in 0..nv {
             let a = ws.d.a[k];
             ws.dx[k] = (x[nq + k] + a * dt) * dt;
@@ -98,6 +306,16 @@ impl ActionModel for IntegratedActionModel {
         let m = &*self.diff.model;
         let (nq, nv) = (m.nq, m.nv);
         let dt = self.dt;
+        if self.scheme == Scheme::Rk4 && u.is_some() {
+            // Move the workspace out for the call (boxing `()` does not allocate).
+            let mut boxed = std::mem::replace(&mut data.workspace, Box::new(()));
+            let ws = boxed
+                .downcast_mut::<Workspace>()
+                .expect("integrated action data");
+            self.rk4_calc_diff(ws, x, u, data);
+            data.workspace = boxed;
+            return;
+        }
         let ws = data
             .workspace
             .downcast_mut::<Workspace>()
