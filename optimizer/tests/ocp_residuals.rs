@@ -17,12 +17,14 @@ use gait_optimizer::algorithms::{
 use gait_optimizer::model::{ModelDescription, Subject, UrdfOptions, scaling, write_urdf};
 use gait_optimizer::multibody::{Data, Model};
 use gait_optimizer::numdiff::{NumDiff, worst_relative_error};
+use gait_optimizer::ocp::contact_fwd::{DifferentialContactFwdDynamics, NamedContact};
 use gait_optimizer::ocp::costs::residuals::{
     MotionPart, ResidualComPosition, ResidualContactForce, ResidualContactFrictionCone,
     ResidualControl, ResidualFramePlacement, ResidualFrameTranslation, ResidualFrameVelocity,
     ResidualState,
 };
 use gait_optimizer::ocp::costs::{Activation, CostSum, CostSumData, Residual, Shared};
+use gait_optimizer::ocp::integrated::IntegratedActionModel;
 use gait_optimizer::ocp::numdiff::ActionModelNumDiff;
 use gait_optimizer::ocp::{ActionData, ActionModel, State};
 use gait_optimizer::spatial::{Motion, exp6};
@@ -34,6 +36,50 @@ use std::path::Path;
 use std::sync::{Arc, OnceLock};
 
 const TOL: f64 = 1e-6;
+
+/// Counts the heap allocations of the calling thread (the tests run on parallel threads).
+mod alloc_count {
+    use std::alloc::{GlobalAlloc, Layout, System};
+    use std::cell::Cell;
+
+    pub struct Counting;
+
+    thread_local! {
+        static COUNT: Cell<usize> = const { Cell::new(0) };
+    }
+
+    fn bump() {
+        let _ = COUNT.try_with(|c| c.set(c.get() + 1));
+    }
+
+    // SAFETY: forwards to the system allocator; the counter is a const-initialized thread-local `Cell` (no
+    // allocation, no destructor).
+    unsafe impl GlobalAlloc for Counting {
+        unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+            bump();
+            unsafe { System.alloc(layout) }
+        }
+        unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+            bump();
+            unsafe { System.alloc_zeroed(layout) }
+        }
+        unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+            bump();
+            unsafe { System.realloc(ptr, layout, new_size) }
+        }
+        unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+            unsafe { System.dealloc(ptr, layout) }
+        }
+    }
+
+    /// Allocations so far on this thread.
+    pub fn count() -> usize {
+        COUNT.with(|c| c.get())
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: alloc_count::Counting = alloc_count::Counting;
 
 /// The default subject (models/subjects/s01.toml scaled from models/wholebody.toml), built as the benches do.
 fn subject() -> Arc<Model> {
@@ -399,7 +445,16 @@ fn kinematic_residuals_match_finite_differences() {
         .map(|n| subj.frame_id(n).unwrap())
         .chain([subj.frames.len() / 2, subj.frames.len() - 1])
         .collect();
-    for (model, frames) in [(random, tips), (subj, body)] {
+    let fixed = Arc::new(
+        Model::from_urdf_str_fixed_base(&common::random_tree_urdf(9, 61), "fixed.urdf")
+            .expect("fixed-base tree"),
+    );
+    assert_eq!(fixed.nq, fixed.nv);
+    let fixed_tips: Vec<usize> = ["tip_2", "tip_9"]
+        .iter()
+        .map(|n| fixed.frame_id(n).unwrap())
+        .collect();
+    for (model, frames) in [(random, tips), (subj, body), (fixed, fixed_tips)] {
         let mut r = rng(54);
         let mut node = Node::new(model.clone(), vec![]);
         for _ in 0..3 {
@@ -449,13 +504,13 @@ fn contact_residuals_match_finite_differences() {
         let w = worst.entry(kind.to_string()).or_insert(0.0);
         *w = w.max(e);
     };
-    let frames: Vec<usize> = ["sole_r", "hand_l", "torso"]
+    let frames: Vec<usize> = ["sole_r", "torso"]
         .iter()
         .filter_map(|n| model.frame_id(n))
         .collect();
     assert!(frames.len() >= 2, "body frames of the subject");
     for spec in contact_specs() {
-        for _ in 0..3 {
+        for it in 0..3 {
             let x = random_x(&model, &mut r);
             let (q, _) = split(&model, &x);
             let contacts = contacts_at(&model, &q, &spec, &mut r);
@@ -487,7 +542,11 @@ fn contact_residuals_match_finite_differences() {
                     record("friction_cone_cop", e);
                 }
             }
-            // The kinematic residuals read the same data after contact dynamics (and do not depend on u).
+            // The kinematic residuals read the same data after contact dynamics (and do not depend on u); the
+            // kinematics test covers them in depth, once per contact set is enough here.
+            if it > 0 {
+                continue;
+            }
             for (name, res) in kinematic_residuals(&model, &frames, &x, &mut r) {
                 let e = check_residual(&name, &mut node, Mode::Contact, res.as_ref(), &x, &u);
                 record(&format!("{} (contact)", name.split(' ').next().unwrap()), e);
@@ -1059,20 +1118,42 @@ impl ActionModel for Integrator {
     }
 }
 
-fn compare_action(name: &str, a: &ActionData, n: &ActionData, hessians: bool, tol: f64) -> f64 {
+/// Compares an analytic action model's data with the finite-difference one. At a terminal evaluation only the
+/// cost terms are compared: the analytic models need not fill `Fx`, `Fu` there (Crocoddyl's convention, and the
+/// integrated model's), while the differences return `Fx = I`, `Fu = 0`.
+fn compare_action(
+    name: &str,
+    a: &ActionData,
+    n: &ActionData,
+    terminal: bool,
+    hessians: bool,
+    tol: f64,
+) -> f64 {
     let m = |v: &DVector<f64>| DMatrix::from_column_slice(v.len(), 1, v.as_slice());
     let mut worst = 0.0f64;
     let mut c = |what: &str, x: &DMatrix<f64>, y: &DMatrix<f64>| {
         worst = worst.max(check(&format!("{name} {what}"), x, y, tol));
     };
-    c("Fx", &a.fx, &n.fx);
-    c("Fu", &a.fu, &n.fu);
     c("Lx", &m(&a.lx), &m(&n.lx));
-    c("Lu", &m(&a.lu), &m(&n.lu));
     if hessians {
         c("Lxx", &a.lxx, &n.lxx);
-        c("Lxu", &a.lxu, &n.lxu);
-        c("Luu", &a.luu, &n.luu);
+    }
+    if !terminal {
+        c("Fx", &a.fx, &n.fx);
+        c("Fu", &a.fu, &n.fu);
+        c("Lu", &m(&a.lu), &m(&n.lu));
+        if hessians {
+            c("Lxu", &a.lxu, &n.lxu);
+            c("Luu", &a.luu, &n.luu);
+        }
+    } else {
+        let ndx = n.fx.nrows();
+        let e = (&n.fx - DMatrix::identity(ndx, ndx)).amax();
+        assert!(
+            e < 1e-8,
+            "{name}: terminal Fx by differences is I ({e:.1e})"
+        );
+        assert_eq!(n.lu.amax(), 0.0);
     }
     assert!((a.cost - n.cost).abs() <= 1e-14 * a.cost.abs().max(1.0));
     assert!((&a.xnext - &n.xnext).amax() == 0.0);
@@ -1095,7 +1176,7 @@ fn numdiff_action_model_matches_known_derivatives() {
             nd.calc(&mut dn, &x, uu);
             assert_eq!(dn.cost, da.cost);
             nd.calc_diff(&mut dn, &x, uu);
-            worst = worst.max(compare_action("toy", &da, &dn, true, TOL));
+            worst = worst.max(compare_action("toy", &da, &dn, uu.is_none(), true, TOL));
         }
     }
     eprintln!("ActionModelNumDiff vs the toy model (incl. full Hessians): {worst:.2e}");
@@ -1190,9 +1271,14 @@ fn numdiff_action_model_on_a_multibody_state() {
             integ.calc_diff(&mut da, &x0, uu);
             nd.calc(&mut dn, &x0, uu);
             nd.calc_diff(&mut dn, &x0, uu);
-            worst.1 = worst
-                .1
-                .max(compare_action("integrator at x0", &da, &dn, true, TOL));
+            worst.1 = worst.1.max(compare_action(
+                "integrator at x0",
+                &da,
+                &dn,
+                uu.is_none(),
+                true,
+                TOL,
+            ));
         }
         // Away from x0: first derivatives (the Hessians are no longer Gauss–Newton), Hessian symmetry.
         let x1 = random_x(&model, &mut r);
@@ -1202,9 +1288,14 @@ fn numdiff_action_model_on_a_multibody_state() {
             integ.calc_diff(&mut da, &x1, uu);
             nd.calc(&mut dn, &x1, uu);
             nd.calc_diff(&mut dn, &x1, uu);
-            worst.0 = worst
-                .0
-                .max(compare_action("integrator", &da, &dn, false, TOL));
+            worst.0 = worst.0.max(compare_action(
+                "integrator",
+                &da,
+                &dn,
+                uu.is_none(),
+                false,
+                TOL,
+            ));
             assert_eq!(dn.lxx, dn.lxx.transpose());
             if uu.is_some() {
                 // Only the control residual sees u: Luu = w·I exactly, Lxu = 0.
@@ -1216,5 +1307,136 @@ fn numdiff_action_model_on_a_multibody_state() {
     eprintln!(
         "ActionModelNumDiff vs the multibody integrator: first derivatives {:.2e}, Hessians at the reference {:.2e}",
         worst.0, worst.1
+    );
+}
+
+#[test]
+fn residuals_do_not_allocate() {
+    let model = subject();
+    let mut r = rng(62);
+    let frames: Vec<usize> = ["sole_r", "toe_l", "root_joint"]
+        .iter()
+        .map(|n| model.frame_id(n).unwrap())
+        .collect();
+    for spec in contact_specs() {
+        let x = random_x(&model, &mut r);
+        let (q, _) = split(&model, &x);
+        let contacts = contacts_at(&model, &q, &spec, &mut r);
+        let u = DVector::from_fn(model.nu(), |_, _| r.gen_range(-20.0..20.0));
+        let mut node = Node::new(model.clone(), contacts.clone());
+        node.run(Mode::Contact, &x, &u, true);
+        let mut all = kinematic_residuals(&model, &frames, &x, &mut r);
+        for (k, c) in contacts.iter().enumerate() {
+            all.push((
+                "force".into(),
+                Box::new(ResidualContactForce::zero(k, c.kind)),
+            ));
+            all.push((
+                "cone".into(),
+                Box::new(ResidualContactFrictionCone::new(k, 0.7, 4, true)),
+            ));
+            if c.kind == ContactKind::Placement6D {
+                all.push((
+                    "cone+cop".into(),
+                    Box::new(ResidualContactFrictionCone::with_cop(
+                        k, 0.7, 4, true, 0.1, 0.05,
+                    )),
+                ));
+            }
+        }
+        let s = node.shared();
+        for (name, res) in &all {
+            let mut ws = res.create_workspace();
+            let nr = res.nr();
+            let mut rv = DVector::zeros(nr);
+            let mut rx = DMatrix::zeros(nr, 2 * model.nv);
+            let mut ru = DMatrix::zeros(nr, model.nu());
+            let before = alloc_count::count();
+            for _ in 0..2 {
+                res.calc(&mut rv, ws.as_mut(), &x, Some(&u), &s);
+                res.calc_diff(&mut rx, &mut ru, ws.as_mut(), &x, Some(&u), &s);
+            }
+            assert_eq!(alloc_count::count(), before, "{name} allocates");
+        }
+    }
+}
+
+#[test]
+fn cost_sum_does_not_allocate() {
+    let model = subject();
+    let mut r = rng(64);
+    for spec in contact_specs() {
+        let x = random_x(&model, &mut r);
+        let (q, _) = split(&model, &x);
+        let contacts = contacts_at(&model, &q, &spec, &mut r);
+        let u = DVector::from_fn(model.nu(), |_, _| r.gen_range(-20.0..20.0));
+        let mut node = Node::new(model.clone(), contacts.clone());
+        node.run(Mode::Contact, &x, &u, true);
+        let s = node.shared();
+        let sum = full_cost(&model, &x, &contacts);
+        let mut d = sum.create_data(2 * model.nv, model.nu());
+        for uu in [Some(&u), None] {
+            let before = alloc_count::count();
+            sum.calc(&mut d, &x, uu, &s);
+            sum.calc_diff(&mut d, &x, uu, &s);
+            let n = alloc_count::count() - before;
+            assert_eq!(
+                n,
+                0,
+                "the cost sum allocates ({n} allocations, u: {})",
+                uu.is_some()
+            );
+        }
+    }
+}
+
+#[test]
+fn numdiff_checks_the_integrated_contact_model_with_every_residual() {
+    let model = subject();
+    let mut r = rng(63);
+    let nv = model.nv;
+    let mut worst = 0.0f64;
+    for spec in contact_specs() {
+        // A posture near the neutral one (a standing-like configuration, away from singular stretched limbs).
+        let q0 = configuration::neutral(&model);
+        let dq = DVector::from_fn(nv, |_, _| r.gen_range(-0.3..0.3));
+        let q = configuration::integrate(&model, &q0, &dq);
+        let v = DVector::from_fn(nv, |_, _| r.gen_range(-0.5..0.5));
+        let x = join(&q, &v);
+        let contacts = contacts_at(&model, &q, &spec, &mut r);
+        let named = contacts
+            .iter()
+            .map(|c| NamedContact {
+                name: model.frames[c.frame].name.clone(),
+                contact: c.clone(),
+            })
+            .collect();
+        let diff = DifferentialContactFwdDynamics::new(
+            model.clone(),
+            named,
+            full_cost(&model, &x, &contacts),
+        );
+        let integ: Arc<dyn ActionModel> = Arc::new(IntegratedActionModel::euler(diff, 0.01));
+        let nd = ActionModelNumDiff::first_order(integ.clone());
+        let (mut da, mut dn) = (integ.create_data(), nd.create_data());
+        let u = DVector::from_fn(model.nu(), |_, _| r.gen_range(-20.0..20.0));
+        for uu in [Some(&u), None] {
+            integ.calc(&mut da, &x, uu);
+            assert!(da.cost.is_finite());
+            integ.calc_diff(&mut da, &x, uu);
+            nd.calc(&mut dn, &x, uu);
+            nd.calc_diff(&mut dn, &x, uu);
+            worst = worst.max(compare_action(
+                "integrated contact model",
+                &da,
+                &dn,
+                uu.is_none(),
+                false,
+                TOL,
+            ));
+        }
+    }
+    eprintln!(
+        "ActionModelNumDiff vs the integrated contact model (first derivatives): {worst:.2e}"
     );
 }

@@ -22,6 +22,9 @@ pub struct ActionModelNumDiff {
     pub step: f64,
     /// Step of the second differences (`Lxx`, `Lxu`, `Luu`), scaled like `step`.
     pub hessian_step: f64,
+    /// Whether to compute the second differences at all (O((ndx + nu)²) evaluations); when false the Hessian
+    /// blocks are left at zero.
+    pub hessians: bool,
 }
 
 impl ActionModelNumDiff {
@@ -32,6 +35,15 @@ impl ActionModelNumDiff {
             model,
             step: f64::EPSILON.cbrt(),
             hessian_step: f64::EPSILON.powf(0.25),
+            hessians: true,
+        }
+    }
+
+    /// The same without the second differences (first derivatives only: ndx + nu pairs of evaluations).
+    pub fn first_order(model: Arc<dyn ActionModel>) -> Self {
+        Self {
+            hessians: false,
+            ..Self::new(model)
         }
     }
 }
@@ -195,9 +207,10 @@ impl ActionModel for ActionModelNumDiff {
         // Second differences of the cost over z = (δx, δu):
         // H_ij ≈ [l(+i+j) − l(+i−j) − l(−i+j) + l(−i−j)] / (4 hᵢ hⱼ), which for j = i is the three-point stencil
         // [l(+2i) − 2 l + l(−2i)] / (4 hᵢ²).
+        lxx.fill(0.0);
         lxu.fill(0.0);
         luu.fill(0.0);
-        let n = ndx + nu;
+        let n = if self.hessians { ndx + nu } else { 0 };
         for i in 0..n {
             let ui = if i >= ndx { ws.up[i - ndx] } else { 0.0 };
             let hi = if i < ndx { h2 } else { h2 * ui.abs().max(1.0) };
