@@ -404,6 +404,18 @@ impl Solver {
         cost
     }
 
+    /// One search direction at the current candidate: the node derivatives (if `recalc`), the gaps and the
+    /// Riccati sweep. False if the sweep failed. Exposed for benchmarks and tools; [`solve`](Self::solve) does
+    /// this itself.
+    pub fn compute_direction(&mut self, p: &mut ShootingProblem, recalc: bool) -> bool {
+        if recalc {
+            p.calc(&self.xs, &self.us);
+            p.calc_diff(&self.xs, &self.us);
+            self.gaps(p);
+        }
+        self.backward_pass(p)
+    }
+
     fn increase_reg(&mut self) {
         // From zero (exact Newton steps requested), restart at the smallest positive regularization.
         let floor = if self.settings.reg_min > 0.0 {

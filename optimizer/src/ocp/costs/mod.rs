@@ -125,8 +125,7 @@ pub struct CostItemData {
     /// `diag(a_rr)·Rx` scratch.
     arr_rx: DMatrix<f64>,
     arr_ru: DMatrix<f64>,
-    rx_t: DMatrix<f64>,
-    ru_t: DMatrix<f64>,
+
     ws: Box<dyn Any + Send + Sync>,
 }
 
@@ -221,8 +220,7 @@ impl CostSum {
                         cost: 0.0,
                         arr_rx: DMatrix::zeros(nr, ndx),
                         arr_ru: DMatrix::zeros(nr, nu),
-                        rx_t: DMatrix::zeros(ndx, nr),
-                        ru_t: DMatrix::zeros(nu, nr),
+
                         ws: i.residual.create_workspace(),
                     }
                 })
@@ -295,19 +293,15 @@ impl CostSum {
             if !structured {
                 d.lx.gemv_tr(w, &id.rx, &id.a_r, 1.0);
                 scale_rows(&id.rx, &id.a_rr, &mut id.arr_rx, nr);
-                // Transposes first: nalgebra's blocked kernel only serves plain products.
-                id.rx.transpose_to(&mut id.rx_t);
-                d.lxx.gemm(w, &id.rx_t, &id.arr_rx, 1.0);
+                // gemm_tr works without a packing buffer (nalgebra's blocked gemm allocates one per call), and
+                // the dense residuals left here have few rows (the state residual is structured).
+                d.lxx.gemm_tr(w, &id.rx, &id.arr_rx, 1.0);
             }
             if depends_on_u {
-                if structured {
-                    id.rx.transpose_to(&mut id.rx_t);
-                }
                 d.lu.gemv_tr(w, &id.ru, &id.a_r, 1.0);
                 scale_rows(&id.ru, &id.a_rr, &mut id.arr_ru, nr);
-                id.ru.transpose_to(&mut id.ru_t);
-                d.luu.gemm(w, &id.ru_t, &id.arr_ru, 1.0);
-                d.lxu.gemm(w, &id.rx_t, &id.arr_ru, 1.0);
+                d.luu.gemm_tr(w, &id.ru, &id.arr_ru, 1.0);
+                d.lxu.gemm_tr(w, &id.rx, &id.arr_ru, 1.0);
             }
         }
     }
