@@ -5,6 +5,7 @@
 
 mod bench;
 mod fsio;
+mod mjcf;
 mod model;
 mod pattern;
 
@@ -35,6 +36,8 @@ pub enum Command {
     /// Measure the speed of the rigid-body algorithms (run in release).
     #[command(subcommand)]
     Bench(bench::BenchCommand),
+    /// Export a URDF model to MuJoCo 2.2 MJCF (and verify it against the optimizer).
+    Mjcf(mjcf::MjcfArgs),
     // Later: Optimize, Validate, Report, Run.
 }
 
@@ -44,6 +47,7 @@ pub fn run() -> anyhow::Result<()> {
     match cli.command {
         Command::Model(cmd) => model::run(cmd),
         Command::Pattern(cmd) => pattern::run(cmd),
+        Command::Mjcf(args) => mjcf::run(args),
         Command::Bench(cmd) => bench::run(cmd),
     }
 }

@@ -1,0 +1,857 @@
+//! A small safe wrapper over the MuJoCo 2.2.2 C API: model and data ownership, error and warning handlers, the
+//! version check, loading, and the few computations the validation needs.
+//!
+//! **Handlers.** MuJoCo's default error handler prints, appends to `./MUJOCO_LOG.TXT` and then blocks on stdin
+//! ("Press Enter to exit"); the default warning handler also writes the log file. [`init`] (called by every
+//! constructor here) installs handlers first: warnings are collected per thread ([`take_warnings`]); an error of
+//! the engine itself (MuJoCo's `mju_error`, e.g. out of stack memory) prints the message and aborts the process,
+//! because MuJoCo does not expect the handler to return and the process cannot safely continue. Bad input (a
+//! missing or invalid MJCF, wrong array sizes, unknown names) never gets there: it is a [`MujocoError`].
+
+use crate::sys;
+use nalgebra::{DMatrix, Matrix3, Vector3};
+use std::cell::RefCell;
+use std::ffi::{CStr, CString, c_char, c_int};
+use std::path::Path;
+use std::ptr::NonNull;
+use std::sync::{Mutex, OnceLock};
+
+/// The MuJoCo version these bindings were generated for (`mjVERSION_HEADER`).
+pub const HEADER_VERSION: i32 = sys::mjVERSION_HEADER as i32;
+
+/// The only MuJoCo version this wrapper supports (2.2.2: struct layouts and API differ in other versions).
+pub const SUPPORTED_VERSION: i32 = 222;
+
+/// Why a MuJoCo operation failed.
+#[derive(Debug, thiserror::Error)]
+pub enum MujocoError {
+    /// The library and the header it was compiled against disagree, or are not 2.2.2.
+    #[error(
+        "MuJoCo version mismatch: library {library}, header {header}, supported {SUPPORTED_VERSION} \
+         (install Debian's libmujoco-dev 2.2.2)"
+    )]
+    Version {
+        /// `mj_version()`.
+        library: i32,
+        /// `mjVERSION_HEADER`.
+        header: i32,
+    },
+    /// The MJCF could not be read or compiled.
+    #[error("{file}: MuJoCo could not load the model: {message}")]
+    Load {
+        /// File (or `<string>`).
+        file: String,
+        /// MuJoCo's message.
+        message: String,
+    },
+    /// A temporary file for the MJCF could not be written.
+    #[error("cannot write a temporary MJCF file: {0}")]
+    TempFile(#[source] std::io::Error),
+    /// `mj_makeData` failed.
+    #[error("MuJoCo could not allocate the data of the model")]
+    Alloc,
+    /// A name that the model does not have.
+    #[error("the MuJoCo model has no {kind} named `{name}`")]
+    UnknownName {
+        /// Object kind (`body`, `site`, …).
+        kind: &'static str,
+        /// Requested name.
+        name: String,
+    },
+    /// An array of the wrong size, an index out of range or a value the model cannot take.
+    #[error("{0}")]
+    Invalid(String),
+}
+
+thread_local! {
+    static WARNINGS: RefCell<Vec<String>> = const { RefCell::new(Vec::new()) };
+}
+
+unsafe extern "C" fn on_warning(msg: *const c_char) {
+    let text = if msg.is_null() {
+        String::from("(no message)")
+    } else {
+        // SAFETY: MuJoCo passes a NUL-terminated message.
+        unsafe { CStr::from_ptr(msg) }
+            .to_string_lossy()
+            .into_owned()
+    };
+    WARNINGS.with(|w| w.borrow_mut().push(text));
+}
+
+unsafe extern "C" fn on_error(msg: *const c_char) {
+    let text = if msg.is_null() {
+        String::from("(no message)")
+    } else {
+        // SAFETY: MuJoCo passes a NUL-terminated message.
+        unsafe { CStr::from_ptr(msg) }
+            .to_string_lossy()
+            .into_owned()
+    };
+    eprintln!("MuJoCo fatal error: {text}");
+    std::process::abort();
+}
+
+/// Installs the error and warning handlers (once per process) and checks the library version. Every constructor
+/// of this module calls it; calling it again is free.
+pub fn init() -> Result<(), MujocoError> {
+    static INIT: OnceLock<Result<(), (i32, i32)>> = OnceLock::new();
+    let r = INIT.get_or_init(|| {
+        // SAFETY: plain writes of function pointers to MuJoCo's global hooks, done once before any other call.
+        unsafe {
+            sys::mju_user_warning = Some(on_warning);
+            sys::mju_user_error = Some(on_error);
+        }
+        // SAFETY: no arguments, no side effects.
+        let library = unsafe { sys::mj_version() };
+        if library == HEADER_VERSION && library == SUPPORTED_VERSION {
+            Ok(())
+        } else {
+            Err((library, HEADER_VERSION))
+        }
+    });
+    r.map_err(|(library, header)| MujocoError::Version { library, header })
+}
+
+/// Installs MuJoCo's timer callback (`mjcb_time`, microseconds on a monotonic clock), so that `d.timer` records
+/// the time of each stage of `mj_step` ([`MjData::timers_us`]). Global and harmless (a few clock reads per step).
+pub fn enable_timers() {
+    static START: OnceLock<std::time::Instant> = OnceLock::new();
+    unsafe extern "C" fn now_us() -> f64 {
+        START
+            .get_or_init(std::time::Instant::now)
+            .elapsed()
+            .as_secs_f64()
+            * 1e6
+    }
+    START.get_or_init(std::time::Instant::now);
+    // SAFETY: a plain write of a function pointer to MuJoCo's global hook; the function is thread-safe.
+    unsafe { sys::mjcb_time = Some(now_us) };
+}
+
+/// Names of MuJoCo 2.2's timers, in `mjtTimer` order.
+pub const TIMER_STAGES: [&str; sys::mjNTIMER as usize] = [
+    "step",
+    "forward",
+    "inverse",
+    "position",
+    "velocity",
+    "actuation",
+    "acceleration",
+    "constraint",
+    "pos_kinematics",
+    "pos_inertia",
+    "pos_collision",
+    "pos_make",
+    "pos_project",
+];
+
+/// The warnings MuJoCo reported on this thread since the last call (and clears them).
+pub fn take_warnings() -> Vec<String> {
+    WARNINGS.with(|w| std::mem::take(&mut *w.borrow_mut()))
+}
+
+/// MuJoCo 2.2 keeps global state while parsing and compiling (e.g. the last model for `mj_saveLastXML`): one
+/// load at a time.
+static LOAD_LOCK: Mutex<()> = Mutex::new(());
+
+/// Object kinds for name look-ups.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ObjKind {
+    /// A body.
+    Body,
+    /// A joint.
+    Joint,
+    /// A geom.
+    Geom,
+    /// A site.
+    Site,
+    /// An actuator.
+    Actuator,
+}
+
+impl ObjKind {
+    fn raw(self) -> c_int {
+        (match self {
+            ObjKind::Body => sys::mjOBJ_BODY,
+            ObjKind::Joint => sys::mjOBJ_JOINT,
+            ObjKind::Geom => sys::mjOBJ_GEOM,
+            ObjKind::Site => sys::mjOBJ_SITE,
+            ObjKind::Actuator => sys::mjOBJ_ACTUATOR,
+        }) as c_int
+    }
+
+    fn label(self) -> &'static str {
+        match self {
+            ObjKind::Body => "body",
+            ObjKind::Joint => "joint",
+            ObjKind::Geom => "geom",
+            ObjKind::Site => "site",
+            ObjKind::Actuator => "actuator",
+        }
+    }
+}
+
+/// Joint types of MuJoCo.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum JointType {
+    /// Free joint (7 qpos, 6 qvel).
+    Free,
+    /// Ball joint.
+    Ball,
+    /// Slide joint.
+    Slide,
+    /// Hinge joint.
+    Hinge,
+}
+
+/// A compiled MuJoCo model (`mjModel`), freed on drop.
+pub struct MjModel {
+    ptr: NonNull<sys::mjModel>,
+}
+
+// SAFETY: the model is owned; MuJoCo reads it through `const mjModel*` from any thread, and mutation here needs
+// `&mut self`.
+unsafe impl Send for MjModel {}
+// SAFETY: as above: shared access is read-only.
+unsafe impl Sync for MjModel {}
+
+impl Drop for MjModel {
+    fn drop(&mut self) {
+        // SAFETY: the pointer came from mj_loadXML and is freed once.
+        unsafe { sys::mj_deleteModel(self.ptr.as_ptr()) }
+    }
+}
+
+impl std::fmt::Debug for MjModel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "MjModel {{ nq: {}, nv: {}, nu: {}, nbody: {} }}",
+            self.nq(),
+            self.nv(),
+            self.nu(),
+            self.nbody()
+        )
+    }
+}
+
+/// A model freshly loaded, with what the compiler said.
+#[derive(Debug)]
+pub struct Loaded {
+    /// The model.
+    pub model: MjModel,
+    /// Warnings of the compiler (in `mj_loadXML`'s message buffer) and of the warning handler during the load.
+    pub warnings: Vec<String>,
+}
+
+impl MjModel {
+    /// Loads and compiles an MJCF file (MuJoCo alone: see [`MjModel::apply_exact_inertias`]).
+    pub fn load_xml_file(path: &Path) -> Result<Loaded, MujocoError> {
+        init()?;
+        let file = path.display().to_string();
+        if !path.is_file() {
+            return Err(MujocoError::Load {
+                file,
+                message: "no such file".into(),
+            });
+        }
+        let cpath =
+            CString::new(path.as_os_str().as_encoded_bytes()).map_err(|_| MujocoError::Load {
+                file: file.clone(),
+                message: "path contains a NUL byte".into(),
+            })?;
+        let mut err = vec![0 as c_char; 1000];
+        let _guard = LOAD_LOCK.lock().unwrap_or_else(|p| p.into_inner());
+        take_warnings();
+        // SAFETY: valid NUL-terminated path, no VFS, error buffer of the given size.
+        let raw = unsafe {
+            sys::mj_loadXML(
+                cpath.as_ptr(),
+                std::ptr::null(),
+                err.as_mut_ptr(),
+                err.len() as c_int,
+            )
+        };
+        // SAFETY: MuJoCo NUL-terminates the buffer (zero-initialised, and it writes at most error_sz bytes).
+        let message = unsafe { CStr::from_ptr(err.as_ptr()) }
+            .to_string_lossy()
+            .trim()
+            .to_string();
+        let mut warnings = take_warnings();
+        match NonNull::new(raw) {
+            None => Err(MujocoError::Load {
+                file,
+                message: if message.is_empty() {
+                    "unknown error".into()
+                } else {
+                    message
+                },
+            }),
+            Some(ptr) => {
+                if !message.is_empty() {
+                    warnings.insert(0, message);
+                }
+                Ok(Loaded {
+                    model: MjModel { ptr },
+                    warnings,
+                })
+            }
+        }
+    }
+
+    /// Loads MJCF text through a temporary file (MuJoCo 2.2 has no `mj_loadXMLString`). The text must not
+    /// reference other files by relative path.
+    pub fn load_xml_str(xml: &str) -> Result<Loaded, MujocoError> {
+        init()?;
+        let mut tmp = tempfile::Builder::new()
+            .prefix("gait-mjcf-")
+            .suffix(".xml")
+            .tempfile()
+            .map_err(MujocoError::TempFile)?;
+        use std::io::Write;
+        tmp.write_all(xml.as_bytes())
+            .and_then(|_| tmp.flush())
+            .map_err(MujocoError::TempFile)?;
+        Self::load_xml_file(tmp.path()).map_err(|e| match e {
+            MujocoError::Load { message, .. } => MujocoError::Load {
+                file: "<MJCF text>".into(),
+                message,
+            },
+            other => other,
+        })
+    }
+
+    /// The raw model (read-only).
+    pub fn raw(&self) -> &sys::mjModel {
+        // SAFETY: the pointer is valid for the lifetime of self.
+        unsafe { self.ptr.as_ref() }
+    }
+
+    fn raw_mut(&mut self) -> &mut sys::mjModel {
+        // SAFETY: the pointer is valid and uniquely borrowed through &mut self.
+        unsafe { self.ptr.as_mut() }
+    }
+
+    pub(crate) fn as_ptr(&self) -> *const sys::mjModel {
+        self.ptr.as_ptr()
+    }
+
+    /// Number of position coordinates.
+    pub fn nq(&self) -> usize {
+        self.raw().nq as usize
+    }
+
+    /// Number of degrees of freedom.
+    pub fn nv(&self) -> usize {
+        self.raw().nv as usize
+    }
+
+    /// Number of actuators.
+    pub fn nu(&self) -> usize {
+        self.raw().nu as usize
+    }
+
+    /// Number of bodies, the world included.
+    pub fn nbody(&self) -> usize {
+        self.raw().nbody as usize
+    }
+
+    /// Number of joints.
+    pub fn njnt(&self) -> usize {
+        self.raw().njnt as usize
+    }
+
+    /// Number of sites.
+    pub fn nsite(&self) -> usize {
+        self.raw().nsite as usize
+    }
+
+    /// Number of geoms.
+    pub fn ngeom(&self) -> usize {
+        self.raw().ngeom as usize
+    }
+
+    /// The integration time step (s).
+    pub fn timestep(&self) -> f64 {
+        self.raw().opt.timestep
+    }
+
+    /// The maximum number of contacts (`nconmax`).
+    pub fn nconmax(&self) -> usize {
+        self.raw().nconmax as usize
+    }
+
+    /// Index of the object called `name`.
+    pub fn id(&self, kind: ObjKind, name: &str) -> Result<usize, MujocoError> {
+        let unknown = || MujocoError::UnknownName {
+            kind: kind.label(),
+            name: name.into(),
+        };
+        let c = CString::new(name).map_err(|_| unknown())?;
+        // SAFETY: valid model and NUL-terminated name.
+        let id = unsafe { sys::mj_name2id(self.as_ptr(), kind.raw(), c.as_ptr()) };
+        usize::try_from(id).map_err(|_| unknown())
+    }
+
+    /// Name of object `id` (empty if unnamed or out of range).
+    pub fn name(&self, kind: ObjKind, id: usize) -> String {
+        let Ok(i) = c_int::try_from(id) else {
+            return String::new();
+        };
+        // SAFETY: valid model; MuJoCo returns NULL for a bad id.
+        let p = unsafe { sys::mj_id2name(self.as_ptr(), kind.raw(), i) };
+        if p.is_null() {
+            String::new()
+        } else {
+            // SAFETY: names are NUL-terminated in the model's name buffer.
+            unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()
+        }
+    }
+
+    /// Type, `qpos` address and `qvel` address of joint `j`.
+    pub fn joint(&self, j: usize) -> Result<(JointType, usize, usize), MujocoError> {
+        if j >= self.njnt() {
+            return Err(MujocoError::Invalid(format!(
+                "joint {j} out of range (njnt {})",
+                self.njnt()
+            )));
+        }
+        let m = self.raw();
+        // SAFETY: j < njnt and the arrays have njnt entries.
+        let (t, qa, da) = unsafe {
+            (
+                *m.jnt_type.add(j) as u32,
+                *m.jnt_qposadr.add(j),
+                *m.jnt_dofadr.add(j),
+            )
+        };
+        let t = match t {
+            sys::mjJNT_FREE => JointType::Free,
+            sys::mjJNT_BALL => JointType::Ball,
+            sys::mjJNT_SLIDE => JointType::Slide,
+            _ => JointType::Hinge,
+        };
+        Ok((t, qa as usize, da as usize))
+    }
+
+    /// Mass of body `b`.
+    pub fn body_mass(&self, b: usize) -> f64 {
+        self.slice(self.raw().body_mass, self.nbody(), 1)[b]
+    }
+
+    /// Total mass (`body_subtreemass` of the world).
+    pub fn total_mass(&self) -> f64 {
+        self.slice(self.raw().body_subtreemass, self.nbody(), 1)[0]
+    }
+
+    /// The model's `qpos0`.
+    pub fn qpos0(&self) -> &[f64] {
+        self.slice(self.raw().qpos0, self.nq(), 1)
+    }
+
+    /// The values of the custom numeric field `name`.
+    pub fn numeric(&self, name: &str) -> Option<&[f64]> {
+        let m = self.raw();
+        let i = self.numeric_id(name)?;
+        let adr = self.slice(m.numeric_adr, m.nnumeric as usize, 1)[i] as usize;
+        let size = self.slice(m.numeric_size, m.nnumeric as usize, 1)[i] as usize;
+        self.slice(m.numeric_data, m.nnumericdata as usize, 1)
+            .get(adr..adr + size)
+    }
+
+    fn numeric_id(&self, name: &str) -> Option<usize> {
+        let c = CString::new(name).ok()?;
+        // SAFETY: valid model and NUL-terminated name.
+        let id = unsafe { sys::mj_name2id(self.as_ptr(), sys::mjOBJ_NUMERIC as c_int, c.as_ptr()) };
+        usize::try_from(id).ok()
+    }
+
+    /// Names of all custom numeric fields.
+    pub fn numeric_names(&self) -> Vec<String> {
+        (0..self.raw().nnumeric as usize)
+            .map(|i| {
+                // SAFETY: valid model; i < nnumeric.
+                let p = unsafe {
+                    sys::mj_id2name(self.as_ptr(), sys::mjOBJ_NUMERIC as c_int, i as c_int)
+                };
+                if p.is_null() {
+                    String::new()
+                } else {
+                    // SAFETY: NUL-terminated name.
+                    unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()
+                }
+            })
+            .collect()
+    }
+
+    /// Writes the exact inertias carried by `gaitopt_inertia:BODY` numeric fields (see `gait-mjcf`) into the
+    /// compiled model — `body_mass`, `body_ipos`, `body_iquat`, `body_inertia` — then recomputes
+    /// `body_subtreemass` and MuJoCo's constants derived from the inertias (`mj_setConst`). Returns the bodies
+    /// patched. The MJCF writes the same `ipos`/`iquat` in the placeholder, so the compiler's frame flags
+    /// (`body_sameframe`, `body_simple`) stay right; this is checked.
+    pub fn apply_exact_inertias(&mut self) -> Result<Vec<String>, MujocoError> {
+        let prefix = gait_mjcf::INERTIA_NUMERIC_PREFIX;
+        let mut patched = Vec::new();
+        for name in self.numeric_names() {
+            let Some(body) = name.strip_prefix(prefix) else {
+                continue;
+            };
+            let vals: Vec<f64> = self.numeric(&name).unwrap_or(&[]).to_vec();
+            if vals.len() != gait_mjcf::INERTIA_NUMERIC_SIZE || vals.iter().any(|v| !v.is_finite())
+            {
+                return Err(MujocoError::Invalid(format!(
+                    "numeric `{name}`: want {} finite values, got {vals:?}",
+                    gait_mjcf::INERTIA_NUMERIC_SIZE
+                )));
+            }
+            let b = self.id(ObjKind::Body, body)?;
+            let nb = self.nbody();
+            let m = self.raw_mut();
+            // SAFETY: b < nbody and each array has nbody × its width entries.
+            unsafe {
+                let ipos = std::slice::from_raw_parts_mut(m.body_ipos.add(3 * b), 3);
+                let iquat = std::slice::from_raw_parts_mut(m.body_iquat.add(4 * b), 4);
+                let same = ipos
+                    .iter()
+                    .zip(&vals[1..4])
+                    .all(|(a, v)| (a - v).abs() <= 1e-12)
+                    && (iquat
+                        .iter()
+                        .zip(&vals[4..8])
+                        .all(|(a, v)| (a - v).abs() <= 1e-12)
+                        || iquat
+                            .iter()
+                            .zip(&vals[4..8])
+                            .all(|(a, v)| (a + v).abs() <= 1e-12));
+                if !same {
+                    return Err(MujocoError::Invalid(format!(
+                        "numeric `{name}`: the body's compiled inertial frame (ipos {ipos:?}, iquat {iquat:?}) \
+                         is not the one of the exact values; regenerate the MJCF"
+                    )));
+                }
+                *m.body_mass.add(b) = vals[0];
+                ipos.copy_from_slice(&vals[1..4]);
+                iquat.copy_from_slice(&vals[4..8]);
+                std::slice::from_raw_parts_mut(m.body_inertia.add(3 * b), 3)
+                    .copy_from_slice(&vals[8..11]);
+                let mass = std::slice::from_raw_parts(m.body_mass, nb);
+                let parent = std::slice::from_raw_parts(m.body_parentid, nb);
+                let sub = std::slice::from_raw_parts_mut(m.body_subtreemass, nb);
+                sub.copy_from_slice(mass);
+                for i in (1..nb).rev() {
+                    let p = parent[i] as usize;
+                    sub[p] += sub[i];
+                }
+            }
+            patched.push(body.to_string());
+        }
+        if !patched.is_empty() {
+            // SAFETY: valid model; the data is a scratch made for it and freed right after.
+            unsafe {
+                let d = sys::mj_makeData(self.as_ptr());
+                if d.is_null() {
+                    return Err(MujocoError::Alloc);
+                }
+                sys::mj_setConst(self.ptr.as_ptr(), d);
+                sys::mj_deleteData(d);
+            }
+        }
+        Ok(patched)
+    }
+
+    fn slice<T>(&self, p: *const T, n: usize, width: usize) -> &[T] {
+        if p.is_null() || n == 0 {
+            return &[];
+        }
+        // SAFETY: MuJoCo arrays of n × width entries, alive as long as the model.
+        unsafe { std::slice::from_raw_parts(p, n * width) }
+    }
+}
+
+/// Counters of one MuJoCo warning kind (`mjWarningStat`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct WarningCount {
+    /// The kind (`mjtWarning` name, e.g. `CONTACTFULL`).
+    pub kind: &'static str,
+    /// How many times it happened.
+    pub number: i32,
+    /// MuJoCo's info of the last occurrence.
+    pub last_info: i32,
+}
+
+/// Names of MuJoCo 2.2's warning kinds, in `mjtWarning` order.
+pub const WARNING_KINDS: [&str; sys::mjNWARNING as usize] = [
+    "INERTIA",
+    "CONTACTFULL",
+    "CNSTRFULL",
+    "VGEOMFULL",
+    "BADQPOS",
+    "BADQVEL",
+    "BADQACC",
+    "BADCTRL",
+];
+
+/// One active contact.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Contact {
+    /// First geom.
+    pub geom1: usize,
+    /// Second geom (the contact normal points from geom1 to geom2).
+    pub geom2: usize,
+    /// Signed distance (negative: penetration).
+    pub dist: f64,
+    /// Contact point (world).
+    pub pos: Vector3<f64>,
+    /// Contact frame, rows are the axes (normal first).
+    pub frame: Matrix3<f64>,
+    /// Force on geom2 in the world frame (from `mj_contactForce`).
+    pub force: Vector3<f64>,
+}
+
+/// Simulation state and workspace (`mjData`) of a model, freed on drop.
+pub struct MjData<'m> {
+    ptr: NonNull<sys::mjData>,
+    model: &'m MjModel,
+}
+
+impl Drop for MjData<'_> {
+    fn drop(&mut self) {
+        // SAFETY: the pointer came from mj_makeData and is freed once.
+        unsafe { sys::mj_deleteData(self.ptr.as_ptr()) }
+    }
+}
+
+impl<'m> MjData<'m> {
+    /// Allocates the data of a model, reset to `qpos0`.
+    pub fn new(model: &'m MjModel) -> Result<MjData<'m>, MujocoError> {
+        init()?;
+        // SAFETY: valid model.
+        let raw = unsafe { sys::mj_makeData(model.as_ptr()) };
+        NonNull::new(raw)
+            .map(|ptr| MjData { ptr, model })
+            .ok_or(MujocoError::Alloc)
+    }
+
+    /// The model.
+    pub fn model(&self) -> &'m MjModel {
+        self.model
+    }
+
+    /// The raw data (read-only).
+    pub fn raw(&self) -> &sys::mjData {
+        // SAFETY: valid for the lifetime of self.
+        unsafe { self.ptr.as_ref() }
+    }
+
+    fn arr(&self, p: *const f64, n: usize) -> &[f64] {
+        if p.is_null() || n == 0 {
+            return &[];
+        }
+        // SAFETY: MuJoCo arrays of n entries, alive as long as the data.
+        unsafe { std::slice::from_raw_parts(p, n) }
+    }
+
+    fn arr_mut(&mut self, p: *mut f64, n: usize) -> &mut [f64] {
+        if p.is_null() || n == 0 {
+            return &mut [];
+        }
+        // SAFETY: as above, uniquely borrowed through &mut self.
+        unsafe { std::slice::from_raw_parts_mut(p, n) }
+    }
+
+    /// Simulation time (s).
+    pub fn time(&self) -> f64 {
+        self.raw().time
+    }
+
+    /// Positions.
+    pub fn qpos(&self) -> &[f64] {
+        self.arr(self.raw().qpos, self.model.nq())
+    }
+
+    /// Positions, writable.
+    pub fn qpos_mut(&mut self) -> &mut [f64] {
+        let (p, n) = (self.raw().qpos, self.model.nq());
+        self.arr_mut(p, n)
+    }
+
+    /// Velocities.
+    pub fn qvel(&self) -> &[f64] {
+        self.arr(self.raw().qvel, self.model.nv())
+    }
+
+    /// Velocities, writable.
+    pub fn qvel_mut(&mut self) -> &mut [f64] {
+        let (p, n) = (self.raw().qvel, self.model.nv());
+        self.arr_mut(p, n)
+    }
+
+    /// Accelerations (after `forward` or `step`).
+    pub fn qacc(&self) -> &[f64] {
+        self.arr(self.raw().qacc, self.model.nv())
+    }
+
+    /// Controls, writable. MuJoCo clamps them to `ctrlrange` internally, not in place.
+    pub fn ctrl_mut(&mut self) -> &mut [f64] {
+        let (p, n) = (self.raw().ctrl, self.model.nu());
+        self.arr_mut(p, n)
+    }
+
+    /// Sets positions and velocities, checking the sizes.
+    pub fn set_state(&mut self, qpos: &[f64], qvel: &[f64]) -> Result<(), MujocoError> {
+        let (nq, nv) = (self.model.nq(), self.model.nv());
+        if qpos.len() != nq || qvel.len() != nv {
+            return Err(MujocoError::Invalid(format!(
+                "state of sizes ({}, {}), the model has nq {nq}, nv {nv}",
+                qpos.len(),
+                qvel.len()
+            )));
+        }
+        self.qpos_mut().copy_from_slice(qpos);
+        self.qvel_mut().copy_from_slice(qvel);
+        Ok(())
+    }
+
+    /// Resets to `qpos0`, zero velocity, time 0 (`mj_resetData`).
+    pub fn reset(&mut self) {
+        // SAFETY: valid model and data.
+        unsafe { sys::mj_resetData(self.model.as_ptr(), self.ptr.as_ptr()) }
+    }
+
+    /// Forward dynamics at the current state without integrating (`mj_forward`).
+    pub fn forward(&mut self) {
+        // SAFETY: valid model and data.
+        unsafe { sys::mj_forward(self.model.as_ptr(), self.ptr.as_ptr()) }
+    }
+
+    /// One time step (`mj_step`). Afterwards the contacts and constraint forces describe the start of the step:
+    /// call [`MjData::forward`] for the current state.
+    pub fn step(&mut self) {
+        // SAFETY: valid model and data.
+        unsafe { sys::mj_step(self.model.as_ptr(), self.ptr.as_ptr()) }
+    }
+
+    /// The joint-space inertia matrix (dense, `mj_fullM` of `qM`; valid after `forward`).
+    pub fn full_mass_matrix(&self) -> DMatrix<f64> {
+        let nv = self.model.nv();
+        let mut dst = vec![0.0; nv * nv];
+        // SAFETY: dst has nv × nv entries; qM is the model-sized sparse matrix.
+        unsafe { sys::mj_fullM(self.model.as_ptr(), dst.as_mut_ptr(), self.raw().qM) };
+        DMatrix::from_row_slice(nv, nv, &dst)
+    }
+
+    /// Bias forces `C(q, v)·v + g(q)` (`qfrc_bias`; valid after `forward`).
+    pub fn qfrc_bias(&self) -> &[f64] {
+        self.arr(self.raw().qfrc_bias, self.model.nv())
+    }
+
+    /// Centre of mass of the subtree of body `b` (world; body 0 = the whole model).
+    pub fn subtree_com(&self, b: usize) -> Result<Vector3<f64>, MujocoError> {
+        let nb = self.model.nbody();
+        if b >= nb {
+            return Err(MujocoError::Invalid(format!(
+                "body {b} out of range (nbody {nb})"
+            )));
+        }
+        let a = self.arr(self.raw().subtree_com, 3 * nb);
+        Ok(Vector3::new(a[3 * b], a[3 * b + 1], a[3 * b + 2]))
+    }
+
+    /// Position of site `s` (world).
+    pub fn site_xpos(&self, s: usize) -> Result<Vector3<f64>, MujocoError> {
+        let ns = self.model.nsite();
+        if s >= ns {
+            return Err(MujocoError::Invalid(format!(
+                "site {s} out of range (nsite {ns})"
+            )));
+        }
+        let a = self.arr(self.raw().site_xpos, 3 * ns);
+        Ok(Vector3::new(a[3 * s], a[3 * s + 1], a[3 * s + 2]))
+    }
+
+    /// Orientation of site `s` (world, rotation matrix).
+    pub fn site_xmat(&self, s: usize) -> Result<Matrix3<f64>, MujocoError> {
+        let ns = self.model.nsite();
+        if s >= ns {
+            return Err(MujocoError::Invalid(format!(
+                "site {s} out of range (nsite {ns})"
+            )));
+        }
+        let a = self.arr(self.raw().site_xmat, 9 * ns);
+        Ok(Matrix3::from_row_slice(&a[9 * s..9 * s + 9]))
+    }
+
+    /// The active contacts, with their forces.
+    pub fn contacts(&self) -> Vec<Contact> {
+        let d = self.raw();
+        let n = (d.ncon.max(0) as usize).min(self.model.nconmax());
+        (0..n)
+            .map(|i| {
+                // SAFETY: i < ncon ≤ nconmax, the size of the contact buffer.
+                let c = unsafe { &*d.contact.add(i) };
+                let mut f = [0.0f64; 6];
+                // SAFETY: valid model/data, i < ncon, 6-entry result.
+                unsafe {
+                    sys::mj_contactForce(
+                        self.model.as_ptr(),
+                        self.ptr.as_ptr(),
+                        i as c_int,
+                        f.as_mut_ptr(),
+                    )
+                };
+                let frame = Matrix3::from_row_slice(&c.frame);
+                let force = frame.transpose() * Vector3::new(f[0], f[1], f[2]);
+                Contact {
+                    geom1: c.geom1.max(0) as usize,
+                    geom2: c.geom2.max(0) as usize,
+                    dist: c.dist,
+                    pos: Vector3::from_column_slice(&c.pos),
+                    frame,
+                    force,
+                }
+            })
+            .collect()
+    }
+
+    /// MuJoCo's warning counters (`d.warning`): check them after every simulation (a full contact buffer drops
+    /// contacts silently and only counts here).
+    pub fn warnings(&self) -> Vec<WarningCount> {
+        self.raw()
+            .warning
+            .iter()
+            .zip(WARNING_KINDS)
+            .map(|(w, kind)| WarningCount {
+                kind,
+                number: w.number,
+                last_info: w.lastinfo,
+            })
+            .collect()
+    }
+
+    /// MuJoCo's timers (with [`enable_timers`]) since the last reset, in µs per step over `steps` steps; resets
+    /// them.
+    pub fn timers_us(&mut self, steps: usize) -> Vec<(&'static str, f64)> {
+        let n = steps.max(1) as f64;
+        // SAFETY: valid data, uniquely borrowed.
+        let timer = unsafe { &mut self.ptr.as_mut().timer };
+        let out = timer
+            .iter()
+            .zip(TIMER_STAGES)
+            .map(|(t, name)| (name, t.duration / n))
+            .collect();
+        for t in timer.iter_mut() {
+            t.duration = 0.0;
+            t.number = 0;
+        }
+        out
+    }
+
+    /// The warning counters that are non-zero.
+    pub fn active_warnings(&self) -> Vec<WarningCount> {
+        self.warnings()
+            .into_iter()
+            .filter(|w| w.number != 0)
+            .collect()
+    }
+}
