@@ -176,8 +176,9 @@ fn mj_step_is_fast_and_standing_start_is_clean() {
     let t = time_steps(&mj, 0.5, 3).unwrap();
     eprintln!("{t:#?}");
     assert!(t.warnings.is_empty(), "{:?}", t.warnings);
-    // Falls onto its feet, no deeper: only the foot spheres collide.
-    assert!(t.contacts > 0);
+    // Stands on its foot spheres (uncontrolled, it collapses later).
+    assert!(t.mean_contacts >= 2.0, "{t:?}");
+    assert_eq!(t.timestep, MujocoConfig::default().timestep);
     // Generous bound for a loaded CI machine in the unoptimized profile; the figure is reported by `gait mjcf
     // --verify` in release.
     assert!(t.us_per_step < 2000.0, "{t:?}");

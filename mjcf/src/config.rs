@@ -17,6 +17,8 @@ pub struct MujocoConfig {
     pub timestep: f64,
     /// Integrator.
     pub integrator: Integrator,
+    /// Constraint Jacobian storage.
+    pub jacobian: Jacobian,
     /// Friction cone.
     pub cone: Cone,
     /// The floor plane.
@@ -48,6 +50,29 @@ impl Integrator {
             Integrator::Euler => "Euler",
             Integrator::RK4 => "RK4",
             Integrator::Implicit => "implicit",
+        }
+    }
+}
+
+/// Storage of the constraint Jacobian.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Jacobian {
+    /// Dense.
+    Dense,
+    /// Sparse.
+    Sparse,
+    /// Dense below 60 degrees of freedom, sparse above (MuJoCo's default).
+    Auto,
+}
+
+impl Jacobian {
+    /// The MJCF keyword.
+    pub fn keyword(self) -> &'static str {
+        match self {
+            Jacobian::Dense => "dense",
+            Jacobian::Sparse => "sparse",
+            Jacobian::Auto => "auto",
         }
     }
 }
@@ -313,7 +338,12 @@ mod tests {
     #[test]
     fn bad_values_are_named() {
         let cases = [
-            ("timestep = 0.001", "timestep = -1.0", "timestep"),
+            ("timestep = 0.002", "timestep = -1.0", "timestep"),
+            (
+                "jacobian = \"sparse\"",
+                "jacobian = \"banded\"",
+                "unknown variant",
+            ),
             ("condim = 3", "condim = 2", "contact.condim"),
             (
                 "solref = [0.01, 1.0]",

@@ -180,10 +180,11 @@ pub fn to_mjcf(model: &Model, cfg: &MujocoConfig) -> Result<Export, MjcfError> {
     w.line(
         1,
         &format!(
-            "<option timestep=\"{}\" gravity=\"{}\" integrator=\"{}\" cone=\"{}\"/>",
+            "<option timestep=\"{}\" gravity=\"{}\" integrator=\"{}\" jacobian=\"{}\" cone=\"{}\"/>",
             num(cfg.timestep),
             vec3(&g),
             cfg.integrator.keyword(),
+            cfg.jacobian.keyword(),
             cfg.cone.keyword()
         ),
     );

@@ -79,7 +79,7 @@ pub fn run(a: MjcfArgs) -> Result<()> {
             worst <= VERIFY_TOL,
             "MuJoCo and the optimizer disagree by {worst:.3e} (> {VERIFY_TOL:e}); nothing written"
         );
-        let t = time_steps(&mj, 1.0, 3)?;
+        let t = time_steps(&mj, 0.5, 5)?;
         let stages: Vec<String> = t
             .stages
             .iter()
@@ -87,14 +87,14 @@ pub fn run(a: MjcfArgs) -> Result<()> {
             .map(|(n, us)| format!("{n} {us:.1}"))
             .collect();
         eprintln!(
-            "mj_step: {:.1} µs at dt = {} s ({:.0}× real time; {}), standing start, {} contacts after {} steps, \
-             warnings {:?}",
+            "mj_step: {:.1} µs at dt = {} s ({:.0}× real time; {}), {} steps from the standing neutral pose, \
+             {:.1} contacts on average, warnings {:?}",
             t.us_per_step,
             t.timestep,
             t.realtime_factor,
             stages.join(", "),
-            t.contacts,
             t.steps,
+            t.mean_contacts,
             t.warnings
         );
         let w = take_warnings();

@@ -124,6 +124,8 @@ pub struct StepTiming {
     pub us_per_step: f64,
     /// Simulated time per wall-clock time.
     pub realtime_factor: f64,
+    /// Mean number of active contacts per step (of the best run).
+    pub mean_contacts: f64,
     /// Contacts at the end of the simulation.
     pub contacts: usize,
     /// MuJoCo's warning counters that are non-zero at the end.
@@ -135,7 +137,8 @@ pub struct StepTiming {
 }
 
 /// Times `mj_step` from the model's `qpos0` (the exporter's standing neutral pose, at rest, zero controls):
-/// `repeats` runs of `seconds` of simulated time, the best run counts.
+/// `repeats` runs of `seconds` of simulated time, the best run counts. Uncontrolled, the body settles onto its
+/// feet and then collapses (only the feet collide): keep `seconds` at about 0.5 to time it standing.
 pub fn time_steps(mj: &MjModel, seconds: f64, repeats: usize) -> Result<StepTiming, MujocoError> {
     if !(seconds > 0.0) || repeats == 0 {
         return Err(MujocoError::Invalid(format!(
@@ -148,16 +151,20 @@ pub fn time_steps(mj: &MjModel, seconds: f64, repeats: usize) -> Result<StepTimi
     let steps = ((seconds / dt).round() as usize).max(1);
     let mut best = f64::INFINITY;
     let mut stages = Vec::new();
+    let mut mean_contacts = 0.0;
     for _ in 0..repeats {
         d.reset();
+        let mut ncon = 0usize;
         let t0 = Instant::now();
         for _ in 0..steps {
             d.step();
+            ncon += d.raw().ncon.max(0) as usize;
         }
         let t = t0.elapsed().as_secs_f64();
         if t < best {
             best = t;
             stages = d.timers_us(steps);
+            mean_contacts = ncon as f64 / steps as f64;
         }
     }
     let warnings = d.active_warnings();
@@ -168,6 +175,7 @@ pub fn time_steps(mj: &MjModel, seconds: f64, repeats: usize) -> Result<StepTimi
         timestep: dt,
         us_per_step: us,
         realtime_factor: dt / (us * 1e-6),
+        mean_contacts,
         contacts: d.contacts().len(),
         warnings,
         final_pelvis_height: d.qpos()[2],
