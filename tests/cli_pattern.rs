@@ -174,8 +174,10 @@ fn info_and_scale() {
     let o = gait(&["pattern", "info", "no/such/pattern.toml"], &repo());
     assert_clean_failure(&o, &["no/such/pattern.toml"]);
     let text = std::fs::read_to_string(repo().join("models/gaits/oli_walk.toml")).unwrap();
-    let broken = text.replacen("duration = 0.239778", "duration = 0.0", 1);
-    assert_ne!(broken, text);
+    // The second phase's duration set to 0.
+    let at = text.match_indices("\nduration = ").nth(1).unwrap().0 + 1;
+    let eol = at + text[at..].find('\n').unwrap();
+    let broken = format!("{}duration = 0.0{}", &text[..at], &text[eol..]);
     let bad = tmp.path().join("broken.toml");
     std::fs::write(&bad, broken).unwrap();
     let o = gait(&["pattern", "info", bad.to_str().unwrap()], &repo());
