@@ -7,7 +7,6 @@ use gait_optimizer::algorithms::contact::{
     ContactData, ContactKind, RigidContact, contact_dynamics,
 };
 use gait_optimizer::algorithms::*;
-use gait_optimizer::model::{ModelDescription, Subject, UrdfOptions, scaling, write_urdf};
 use gait_optimizer::multibody::{Data, Model};
 use nalgebra::DVector;
 use rand::{Rng, SeedableRng};
@@ -16,13 +15,12 @@ use std::path::Path;
 
 fn default_model() -> Model {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let desc =
-        ModelDescription::load(&root.join("models/wholebody.toml")).expect("models/wholebody.toml");
-    let subject =
-        Subject::load(&root.join("models/subjects/s01.toml")).expect("models/subjects/s01.toml");
-    let scaled = scaling::scale(&desc, &subject).expect("scaling");
-    let urdf = write_urdf(&scaled, &UrdfOptions::default()).expect("urdf");
-    Model::from_urdf_str(&urdf, "s01.urdf").expect("model")
+    Model::for_subject_files(
+        &root.join("models/wholebody.toml"),
+        &root.join("models/subjects/s01.toml"),
+    )
+    .expect("default subject model")
+    .0
 }
 
 fn bench(c: &mut Criterion) {

@@ -4,7 +4,6 @@
 #![allow(missing_docs)] // criterion's macros generate undocumented items
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use gait_optimizer::model::{ModelDescription, Subject, UrdfOptions, scaling, write_urdf};
 use gait_optimizer::multibody::Model;
 use gait_optimizer::ocp::standing::standing_problem;
 use gait_optimizer::solvers::{Solver, SolverKind};
@@ -14,14 +13,12 @@ use std::sync::Arc;
 
 fn bench(c: &mut Criterion) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let desc = ModelDescription::load(&root.join("models/wholebody.toml")).expect("model");
-    let subject = Subject::load(&root.join("models/subjects/s01.toml")).expect("subject");
-    let urdf = write_urdf(
-        &scaling::scale(&desc, &subject).expect("scale"),
-        &UrdfOptions::default(),
+    let (model, _) = Model::for_subject_files(
+        &root.join("models/wholebody.toml"),
+        &root.join("models/subjects/s01.toml"),
     )
-    .expect("urdf");
-    let model = Arc::new(Model::from_urdf_str(&urdf, "s01.urdf").expect("model"));
+    .expect("default subject model");
+    let model = Arc::new(model);
     let nodes = 100;
     let mut p =
         standing_problem(model, nodes, 0.01, Vector3::new(0.03, 0.02, -0.01)).expect("problem");

@@ -1,7 +1,6 @@
 //! Solves the standing benchmark problem once and prints the solver's timing split (for profiling:
 //! `cargo run --release -p gait-optimizer --example standing_solve`).
 
-use gait_optimizer::model::{ModelDescription, Subject, UrdfOptions, scaling, write_urdf};
 use gait_optimizer::multibody::Model;
 use gait_optimizer::ocp::standing::standing_problem;
 use gait_optimizer::solvers::{Solver, SolverKind};
@@ -11,10 +10,11 @@ use std::sync::Arc;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let desc = ModelDescription::load(&root.join("models/wholebody.toml"))?;
-    let subject = Subject::load(&root.join("models/subjects/s01.toml"))?;
-    let urdf = write_urdf(&scaling::scale(&desc, &subject)?, &UrdfOptions::default())?;
-    let model = Arc::new(Model::from_urdf_str(&urdf, "s01.urdf")?);
+    let (model, _) = Model::for_subject_files(
+        &root.join("models/wholebody.toml"),
+        &root.join("models/subjects/s01.toml"),
+    )?;
+    let model = Arc::new(model);
     let nodes = 100;
     let mut p = standing_problem(model, nodes, 0.01, Vector3::new(0.03, 0.02, -0.01))?;
     p.parallel = std::env::args().any(|a| a == "--parallel");

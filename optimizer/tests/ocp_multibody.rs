@@ -227,16 +227,13 @@ fn swing_up(rk4: bool) {
 }
 
 fn default_model() -> Arc<Model> {
-    use gait_optimizer::model::{ModelDescription, Subject, UrdfOptions, scaling, write_urdf};
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let desc = ModelDescription::load(&root.join("models/wholebody.toml")).unwrap();
-    let subject = Subject::load(&root.join("models/subjects/s01.toml")).unwrap();
-    let urdf = write_urdf(
-        &scaling::scale(&desc, &subject).unwrap(),
-        &UrdfOptions::default(),
+    let (m, _) = Model::for_subject_files(
+        &root.join("models/wholebody.toml"),
+        &root.join("models/subjects/s01.toml"),
     )
     .unwrap();
-    Arc::new(Model::from_urdf_str(&urdf, "s01.urdf").unwrap())
+    Arc::new(m)
 }
 
 #[test]
