@@ -155,9 +155,14 @@ fn cli_bad_inputs_fail_cleanly_and_write_nothing() {
     )
     .unwrap();
     std::fs::write(p.join("bad.toml"), "timestep = 0.001\n").unwrap();
+    std::fs::write(
+        p.join("bad_frame.toml"),
+        gait_mjcf::config::DEFAULT_CONFIG_TOML.replace("\"heel_r\"", "\"heel_x\""),
+    )
+    .unwrap();
     std::fs::write(p.join("s01.urdf"), s01_urdf()).unwrap();
     let before = dir_names(p);
-    let cases: [(&[&str], &[&str]); 5] = [
+    let cases: [(&[&str], &[&str]); 6] = [
         (
             &["mjcf", "missing.urdf", "--out", "o.xml"],
             &["missing.urdf", "cannot read"],
@@ -177,6 +182,17 @@ fn cli_bad_inputs_fail_cleanly_and_write_nothing() {
         (
             &["mjcf", "s01.urdf", "--out", "no_such_dir/o.xml"],
             &["does not exist"],
+        ),
+        (
+            &[
+                "mjcf",
+                "s01.urdf",
+                "--out",
+                "o.xml",
+                "--config",
+                "bad_frame.toml",
+            ],
+            &["contact frame `heel_x`"],
         ),
     ];
     for (args, needles) in cases {

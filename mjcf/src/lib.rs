@@ -159,6 +159,17 @@ pub fn urdf_file_to_mjcf(urdf: &Path, cfg: &MujocoConfig) -> Result<Export, Mjcf
 pub fn to_mjcf(model: &Model, cfg: &MujocoConfig) -> Result<Export, MjcfError> {
     let bodies = plan_bodies(model)?;
     let standing_height = standing_height(model, cfg)?;
+    for f in &cfg.contact.frames {
+        if !bodies.iter().any(|b| b.sites.iter().any(|(n, _)| n == f)) {
+            return Err(MjcfError::Unsupported {
+                model: model.name.clone(),
+                message: format!(
+                    "contact frame `{f}` is not attached to a body by a fixed joint, so it has no site to carry \
+                     its contact sphere"
+                ),
+            });
+        }
+    }
     let mut w = Writer::default();
     let mut corrected = Vec::new();
     w.line(0, "<?xml version=\"1.0\" encoding=\"utf-8\"?>");

@@ -161,9 +161,10 @@ pub fn time_steps(mj: &MjModel, seconds: f64, repeats: usize) -> Result<StepTimi
             ncon += d.raw().ncon.max(0) as usize;
         }
         let t = t0.elapsed().as_secs_f64();
+        let run_stages = d.timers_us(steps);
         if t < best {
             best = t;
-            stages = d.timers_us(steps);
+            stages = run_stages;
             mean_contacts = ncon as f64 / steps as f64;
         }
     }

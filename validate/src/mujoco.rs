@@ -855,3 +855,61 @@ impl<'m> MjData<'m> {
             .collect()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const BALL: &str = r#"<mujoco><worldbody><geom type="plane" size="0 0 1"/>
+<body name="ball" pos="0 0 1"><freejoint/><geom type="sphere" size="0.1" mass="1"/>
+<site name="top" pos="0 0 0.1"/></body></worldbody></mujoco>"#;
+
+    #[test]
+    fn version_is_checked_and_handlers_installed() {
+        init().unwrap();
+        // SAFETY: reading the hooks installed by init.
+        let (e, w) = unsafe { (sys::mju_user_error, sys::mju_user_warning) };
+        assert!(e.is_some() && w.is_some());
+        assert_eq!(HEADER_VERSION, SUPPORTED_VERSION);
+    }
+
+    #[test]
+    fn loads_steps_and_counts_warnings_without_blocking() {
+        let loaded = MjModel::load_xml_str(BALL).unwrap();
+        assert!(loaded.warnings.is_empty(), "{:?}", loaded.warnings);
+        let m = loaded.model;
+        assert_eq!((m.nq(), m.nv(), m.nbody()), (7, 6, 2));
+        let mut d = MjData::new(&m).unwrap();
+        for _ in 0..600 {
+            d.step();
+        }
+        d.forward();
+        // The ball rests on the plane: one contact carrying its weight.
+        let c = d.contacts();
+        assert_eq!(c.len(), 1);
+        assert!((c[0].force.z.abs() - 9.81).abs() < 0.1, "{c:?}");
+        let top = d.site_xpos(m.id(ObjKind::Site, "top").unwrap()).unwrap();
+        assert!((top.z - 0.2).abs() < 0.01, "{top}");
+        assert!(d.active_warnings().is_empty());
+        // A NaN position: MuJoCo warns (through our handler, no log file, no prompt) and counts it.
+        take_warnings();
+        d.qpos_mut()[0] = f64::NAN;
+        d.step();
+        let w = d.active_warnings();
+        assert_eq!(w.len(), 1, "{w:?}");
+        assert_eq!(w[0].kind, "BADQPOS");
+        assert!(!take_warnings().is_empty());
+        assert!(d.set_state(&[0.0; 3], &[0.0; 6]).is_err());
+        assert!(m.id(ObjKind::Body, "nope").is_err());
+        assert!(d.subtree_com(5).is_err());
+    }
+
+    #[test]
+    fn bad_mjcf_is_an_error() {
+        let e = MjModel::load_xml_str(
+            "<mujoco><worldbody><body><joint type=\"bogus\"/></body></worldbody></mujoco>",
+        )
+        .unwrap_err();
+        assert!(matches!(e, MujocoError::Load { .. }), "{e}");
+    }
+}
