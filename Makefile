@@ -41,7 +41,7 @@ test: deps lint
 	$(CARGO) test --workspace --locked
 
 bench: build
-	$(CARGO) bench -p gait-optimizer --bench dynamics
+	$(CARGO) bench -p gait-optimizer
 
 clean:
 	$(CARGO) clean
