@@ -19,7 +19,6 @@ use gait_optimizer::algorithms::derivatives::{aba_derivatives, rnea_derivatives}
 use gait_optimizer::algorithms::{
     aba, configuration, crba, forward_kinematics, rnea, update_frame_placements,
 };
-use gait_optimizer::model::{ModelDescription, Subject, UrdfOptions, scaling, write_urdf};
 use gait_optimizer::multibody::{Data, JointKind, Model};
 use serde::{Deserialize, Serialize};
 
@@ -138,12 +137,9 @@ fn load_model(a: &DynamicsArgs) -> Result<(Model, String)> {
         .subject
         .clone()
         .unwrap_or_else(|| PathBuf::from(DEFAULT_SUBJECT));
-    let desc = ModelDescription::load(&a.model)?;
-    let subject = Subject::load(&subject_path)?;
-    let scaled = scaling::scale(&desc, &subject)?;
-    let urdf = write_urdf(&scaled, &UrdfOptions::default())?;
+    // The model `gait model build` writes for the subject.
+    let (m, _) = Model::for_subject_files(&a.model, &subject_path)?;
     let name = format!("{} scaled to {}", a.model.display(), subject_path.display());
-    let m = Model::from_urdf_str(&urdf, &name).context("the generated URDF does not load")?;
     Ok((m, name))
 }
 
