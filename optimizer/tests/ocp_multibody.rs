@@ -317,3 +317,56 @@ fn impulse_model_matches_finite_differences() {
         check_action_model(&m, &x, &DVector::zeros(0), 1e-6);
     }
 }
+
+#[test]
+fn serial_and_parallel_calc_diff_give_identical_bytes() {
+    use gait_optimizer::ocp::standing::standing_problem;
+    let model = default_model();
+    let n = 12;
+    let mut p = standing_problem(model, n, 0.01, nalgebra::Vector3::new(0.02, 0.0, 0.0)).unwrap();
+    let mut r = rng(45);
+    let xs: Vec<DVector<f64>> = (0..=n)
+        .map(|_| {
+            let mut x = p.x0.clone();
+            for k in p.x0.len() - 42..p.x0.len() {
+                x[k] = r.gen_range(-0.5..0.5);
+            }
+            x
+        })
+        .collect();
+    let us: Vec<DVector<f64>> = (0..n)
+        .map(|_| DVector::from_fn(36, |_, _| r.gen_range(-5.0..5.0)))
+        .collect();
+    let snapshot = |p: &ShootingProblem| -> Vec<Vec<u64>> {
+        p.running_data
+            .iter()
+            .map(|d| {
+                [
+                    d.fx.as_slice(),
+                    d.fu.as_slice(),
+                    d.lx.as_slice(),
+                    d.lu.as_slice(),
+                    d.lxx.as_slice(),
+                    d.luu.as_slice(),
+                    d.xnext.as_slice(),
+                ]
+                .concat()
+                .iter()
+                .map(|v| v.to_bits())
+                .collect()
+            })
+            .collect()
+    };
+    p.parallel = false;
+    let c1 = p.calc(&xs, &us);
+    p.calc_diff(&xs, &us);
+    let serial = snapshot(&p);
+    p.parallel = true;
+    let c2 = p.calc(&xs, &us);
+    p.calc_diff(&xs, &us);
+    assert_eq!(c1.to_bits(), c2.to_bits());
+    assert!(
+        serial == snapshot(&p),
+        "parallel evaluation changed some bits"
+    );
+}
