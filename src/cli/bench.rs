@@ -38,6 +38,8 @@ const GAINS: [f64; 2] = [100.0, 20.0];
 pub enum BenchCommand {
     /// Time RNEA, CRBA, ABA, their derivatives and contact dynamics (median µs per call).
     Dynamics(DynamicsArgs),
+    /// Time an FDDP solve of the fixed 42-DoF contact problem, per iteration and per phase.
+    Solver(super::bench_solver::SolverArgs),
 }
 
 /// `gait bench dynamics`.
@@ -73,6 +75,7 @@ pub struct DynamicsArgs {
 pub fn run(cmd: BenchCommand) -> Result<()> {
     match cmd {
         BenchCommand::Dynamics(a) => dynamics(&a),
+        BenchCommand::Solver(a) => super::bench_solver::run(&a),
     }
 }
 

@@ -4,6 +4,7 @@
 //! `bench`, which are not implemented yet.
 
 mod bench;
+mod bench_solver;
 mod fsio;
 mod mjcf;
 mod model;
