@@ -11,11 +11,21 @@ fn golden_s01_fixture_is_the_current_s01_model() {
     let out = dir.path().join("s01.urdf");
     let status = Command::new(env!("CARGO_BIN_EXE_gait"))
         .current_dir(root)
-        .args(["model", "build", "--subject", "models/subjects/s01.toml", "--out"])
+        .args([
+            "model",
+            "build",
+            "--subject",
+            "models/subjects/s01.toml",
+            "--out",
+        ])
         .arg(&out)
         .output()
         .unwrap();
-    assert!(status.status.success(), "{}", String::from_utf8_lossy(&status.stderr));
+    assert!(
+        status.status.success(),
+        "{}",
+        String::from_utf8_lossy(&status.stderr)
+    );
     let built = std::fs::read(&out).unwrap();
     let fixture = std::fs::read(format!("{root}/optimizer/tests/data/s01.urdf")).unwrap();
     assert!(

@@ -4,27 +4,11 @@
 //! Needs the shared reference data: `../../shared` from this crate, or `$GAITOPT_SHARED`. Skipped (loudly) when
 //! the folder is absent.
 
-use std::path::PathBuf;
+mod common;
+use common::shared_reference;
 
 use gait_optimizer::gait::events::{EventKind, EventParams, Side, detect_trc_events};
 use gait_optimizer::model::motion::MarkerTable;
-
-fn shared_reference() -> Option<PathBuf> {
-    let base = match std::env::var_os("GAITOPT_SHARED") {
-        Some(p) => PathBuf::from(p),
-        None => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared"),
-    };
-    let r = base.join("reference");
-    if r.is_dir() {
-        Some(r)
-    } else {
-        eprintln!(
-            "\n*** SKIPPED: shared reference data not found at {} (set GAITOPT_SHARED) ***\n",
-            r.display()
-        );
-        None
-    }
-}
 
 /// Force-plate confirmed events of marche_02 (../shared/reference/README.md).
 const FORCE_PLATE: [(Side, EventKind, &[f64]); 8] = [

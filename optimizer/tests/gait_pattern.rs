@@ -2,6 +2,8 @@
 //! the model), its extraction from the OLI trial (needs `../shared`, skipped loudly without it), scaling to other
 //! subjects, events from its contact schedule, and clear errors on bad patterns.
 
+mod common;
+use common::shared_reference;
 use std::path::{Path, PathBuf};
 
 use gait_optimizer::algorithms::contact::ContactKind;
@@ -18,23 +20,6 @@ fn repo() -> PathBuf {
 
 fn committed() -> GaitPattern {
     GaitPattern::load(&repo().join("models/gaits/oli_walk.toml")).expect("load oli_walk.toml")
-}
-
-fn shared_reference() -> Option<PathBuf> {
-    let base = match std::env::var_os("GAITOPT_SHARED") {
-        Some(p) => PathBuf::from(p),
-        None => repo().join("../shared"),
-    };
-    let r = base.join("reference");
-    if r.is_dir() {
-        Some(r)
-    } else {
-        eprintln!(
-            "\n*** SKIPPED: shared reference data not found at {} (set GAITOPT_SHARED) ***\n",
-            r.display()
-        );
-        None
-    }
 }
 
 /// The paper's contact sets (Sec. III, Fig. 2) as the task states them, phase by phase.

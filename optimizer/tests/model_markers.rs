@@ -5,8 +5,9 @@
 //! Needs the shared reference data: `../../shared` from this crate, or `$GAITOPT_SHARED`. Skipped (loudly) when
 //! the folder is absent.
 
+mod common;
+use common::shared_reference;
 use std::collections::HashMap;
-use std::path::PathBuf;
 
 use gait_optimizer::algorithms::{forward_kinematics, update_frame_placements};
 use gait_optimizer::model::kinematics::{Placement, body_placements};
@@ -16,23 +17,6 @@ use gait_optimizer::model::pose::configuration_from_coordinates;
 use gait_optimizer::model::{Composition, ModelDescription, UrdfOptions, write_urdf};
 use gait_optimizer::multibody::{Data, JointKind, Model};
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
-
-fn shared_reference() -> Option<PathBuf> {
-    let base = match std::env::var_os("GAITOPT_SHARED") {
-        Some(p) => PathBuf::from(p),
-        None => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared"),
-    };
-    let r = base.join("reference");
-    if r.is_dir() {
-        Some(r)
-    } else {
-        eprintln!(
-            "\n*** SKIPPED: shared reference data not found at {} (set GAITOPT_SHARED) ***\n",
-            r.display()
-        );
-        None
-    }
-}
 
 /// Lab (Y up) → world (Z up): `x_w = x_lab, y_w = −z_lab, z_w = y_lab`.
 fn lab_to_world(p: [f64; 3]) -> Vector3<f64> {

@@ -3,6 +3,8 @@
 //! bad subjects, and a comparison of OLI with `wholebodyOLI.osim` (needs the shared reference data:
 //! `../../shared` from this crate, or `$GAITOPT_SHARED`; that test is skipped, loudly, when it is absent).
 
+mod common;
+use common::shared_reference;
 use std::path::PathBuf;
 
 use gait_optimizer::model::kinematics::{center_of_mass, neutral_placements};
@@ -24,23 +26,6 @@ fn repo() -> PathBuf {
 
 fn generic() -> ModelDescription {
     ModelDescription::load(&repo().join("models/wholebody.toml")).expect("models/wholebody.toml")
-}
-
-fn shared_reference() -> Option<PathBuf> {
-    let base = match std::env::var_os("GAITOPT_SHARED") {
-        Some(p) => PathBuf::from(p),
-        None => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared"),
-    };
-    let r = base.join("reference");
-    if r.is_dir() {
-        Some(r)
-    } else {
-        eprintln!(
-            "\n*** SKIPPED: shared reference data not found at {} (set GAITOPT_SHARED) ***\n",
-            r.display()
-        );
-        None
-    }
 }
 
 /// Every subject file of `models/subjects`, the generated group, and their female twins.

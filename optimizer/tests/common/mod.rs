@@ -8,6 +8,7 @@ use nalgebra::DVector;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::fmt::Write;
+use std::path::PathBuf;
 
 /// A deterministic RNG.
 pub fn rng(seed: u64) -> ChaCha8Rng {
@@ -137,4 +138,23 @@ pub fn rel_err(a: &[f64], b: &[f64]) -> f64 {
         .zip(b)
         .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
         / scale
+}
+
+/// `../shared/reference` (overridable by `GAITOPT_SHARED`), or None with a loud note when it is absent: the
+/// reference data sit beside the project in CI and on the developers' machines, never inside it.
+pub fn shared_reference() -> Option<PathBuf> {
+    let base = match std::env::var_os("GAITOPT_SHARED") {
+        Some(p) => PathBuf::from(p),
+        None => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared"),
+    };
+    let r = base.join("reference");
+    if r.is_dir() {
+        Some(r)
+    } else {
+        eprintln!(
+            "\n*** SKIPPED: shared reference data not found at {} (set GAITOPT_SHARED) ***\n",
+            r.display()
+        );
+        None
+    }
 }
