@@ -5,6 +5,7 @@ SUBJECT  ?= models/subjects/s01.toml
 OUT      ?= out
 GAIT     := target/release/gait
 SUDO     := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+SHELL    := /bin/bash
 
 .PHONY: run test deps build urdfs lint bench clean
 
@@ -36,9 +37,14 @@ lint:
 	$(CARGO) fmt --all --check
 	$(CARGO) clippy --workspace --all-targets --locked -- -D warnings
 
-## Every test (heavy ones run with the optimized test profile of Cargo.toml).
+## Every test (heavy ones run with the optimized test profile of Cargo.toml), then one closing line with the
+## totals over all test binaries (cargo's own last line is the doc-tests', often "0 passed").
 test: deps lint
-	$(CARGO) test --workspace --locked
+	@set -o pipefail; log=$$(mktemp); \
+	$(CARGO) test --workspace --locked 2>&1 | tee $$log; status=$$?; \
+	awk '/^test result:/ { for (i = 1; i <= NF; i++) { if ($$(i+1) ~ /^passed/) p += $$i; if ($$(i+1) ~ /^failed/) f += $$i } } \
+	     END { printf "tests: %d passed, %d failed\n", p, f }' $$log; \
+	rm -f $$log; exit $$status
 
 bench: build
 	$(CARGO) bench -p gait-optimizer
