@@ -43,3 +43,22 @@ fn bench_solver_rejects_an_unknown_solver() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("--solver") && err.contains("ilqr"), "{err}");
 }
+
+#[test]
+fn bench_solver_with_progress_and_verbose_lines() {
+    let out = gait()
+        .args(["bench", "solver", "--nodes", "6", "--progress", "--verbose"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("iter") && err.contains("||ffeas||"),
+        "verbose header missing: {err}"
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("backward pass"));
+}

@@ -9,7 +9,7 @@ use anyhow::{Result, bail};
 use clap::Args;
 use gait_optimizer::multibody::Model;
 use gait_optimizer::ocp::standing::standing_problem;
-use gait_optimizer::solvers::observers::Verbose;
+use gait_optimizer::solvers::observers::{Observer, Verbose};
 use gait_optimizer::solvers::{Solver, SolverKind};
 use nalgebra::{DVector, Vector3};
 use serde::Serialize;
@@ -37,6 +37,9 @@ pub struct SolverArgs {
     /// Print Crocoddyl-style iteration lines.
     #[arg(long)]
     pub verbose: bool,
+    /// Show a progress bar (on a terminal).
+    #[arg(long)]
+    pub progress: bool,
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -83,11 +86,16 @@ pub fn run(a: &SolverArgs) -> Result<()> {
     let mut s = Solver::new(&p, kind);
     s.set_candidate(Some(&xs), Some(&us), false);
     let mut verbose = Verbose::new(std::io::stderr());
-    let r = if a.verbose {
-        s.solve(&mut p, &mut [&mut verbose])
-    } else {
-        s.solve(&mut p, &mut [])
-    };
+    let mut bar = super::progress::SolveProgress::new("solve", s.settings.max_iter);
+    let mut observers: Vec<&mut dyn Observer> = Vec::new();
+    if a.verbose {
+        observers.push(&mut verbose);
+    }
+    if a.progress {
+        observers.push(&mut bar);
+    }
+    let r = s.solve(&mut p, &mut observers);
+    bar.finish();
     let it = r.iterations.max(1) as f64;
     let t = &r.timings;
     let per_node = |x: f64| 1e6 * x / it / nodes as f64;

@@ -9,6 +9,7 @@ mod fsio;
 mod mjcf;
 mod model;
 mod pattern;
+mod progress;
 
 use clap::{Parser, Subcommand};
 
