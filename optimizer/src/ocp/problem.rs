@@ -46,23 +46,44 @@ impl ShootingProblem {
         self.running.len()
     }
 
-    /// Evaluates every node at `(xs, us)` and returns the total cost.
-    pub fn calc(&mut self, xs: &[DVector<f64>], us: &[DVector<f64>]) -> f64 {
+    /// Applies `f` to every running node (serially or with rayon), then `terminal` to the terminal node.
+    fn each_node(
+        &mut self,
+        xs: &[DVector<f64>],
+        us: &[DVector<f64>],
+        f: impl Fn(&dyn ActionModel, &mut ActionData, &DVector<f64>, Option<&DVector<f64>>) + Sync,
+    ) {
         let t = self.horizon();
+        let node = |k: usize, m: &Arc<dyn ActionModel>, d: &mut ActionData| {
+            f(m.as_ref(), d, &xs[k], Some(&us[k]))
+        };
         if self.parallel {
             self.running_data
                 .par_iter_mut()
                 .zip(self.running.par_iter())
                 .enumerate()
-                .for_each(|(k, (d, m))| {
-                    m.calc(d, &xs[k], Some(&us[k]));
-                });
+                .for_each(|(k, (d, m))| node(k, m, d));
         } else {
-            for k in 0..t {
-                self.running[k].calc(&mut self.running_data[k], &xs[k], Some(&us[k]));
+            for (k, (d, m)) in self
+                .running_data
+                .iter_mut()
+                .zip(self.running.iter())
+                .enumerate()
+            {
+                node(k, m, d);
             }
         }
-        self.terminal.calc(&mut self.terminal_data, &xs[t], None);
+        f(
+            self.terminal.as_ref(),
+            &mut self.terminal_data,
+            &xs[t],
+            None,
+        );
+    }
+
+    /// Evaluates every node at `(xs, us)` and returns the total cost.
+    pub fn calc(&mut self, xs: &[DVector<f64>], us: &[DVector<f64>]) -> f64 {
+        self.each_node(xs, us, |m, d, x, u| m.calc(d, x, u));
         self.total_cost()
     }
 
@@ -73,22 +94,7 @@ impl ShootingProblem {
 
     /// Evaluates every node's derivatives at `(xs, us)` (after [`calc`](Self::calc) at the same point).
     pub fn calc_diff(&mut self, xs: &[DVector<f64>], us: &[DVector<f64>]) {
-        let t = self.horizon();
-        if self.parallel {
-            self.running_data
-                .par_iter_mut()
-                .zip(self.running.par_iter())
-                .enumerate()
-                .for_each(|(k, (d, m))| {
-                    m.calc_diff(d, &xs[k], Some(&us[k]));
-                });
-        } else {
-            for k in 0..t {
-                self.running[k].calc_diff(&mut self.running_data[k], &xs[k], Some(&us[k]));
-            }
-        }
-        self.terminal
-            .calc_diff(&mut self.terminal_data, &xs[t], None);
+        self.each_node(xs, us, |m, d, x, u| m.calc_diff(d, x, u));
     }
 
     /// Integrates the dynamics from `x0` under `us` into `xs` (which must hold T + 1 states).
