@@ -485,9 +485,9 @@ impl Solver {
                 stop: self.stop,
                 ..Default::default()
             };
-            let alphas = self.settings.alphas.clone();
             let mut accepted = false;
-            for &alpha in &alphas {
+            for ai in 0..self.settings.alphas.len() {
+                let alpha = self.settings.alphas[ai];
                 info.step = alpha;
                 let cost_try = self.try_step(p, alpha);
                 if !cost_try.is_finite() {
