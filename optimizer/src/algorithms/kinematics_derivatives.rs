@@ -33,8 +33,9 @@ pub fn forward_kinematics_derivatives(
     }
 }
 
-/// `∂v_f/∂q` and `∂v_f/∂v` of a frame's spatial velocity in `rf` (Local or LocalWorldAligned), from the state of
-/// the last [`forward_kinematics_derivatives`] (or [`rnea_derivatives`](super::derivatives::rnea_derivatives)).
+/// `∂v_f/∂q` and `∂v_f/∂v` of a frame's spatial velocity in `rf` (Local or LocalWorldAligned; `World` is not
+/// provided and yields NaN), from the state of the last [`forward_kinematics_derivatives`] (or
+/// [`rnea_derivatives`](super::derivatives::rnea_derivatives)).
 pub fn frame_velocity_derivatives(
     model: &Model,
     data: &Data,
@@ -61,16 +62,10 @@ pub fn frame_velocity_derivatives(
         let vl = f.placement.act_inv_motion(&data.v[f.parent]);
         to_world_aligned(&x.rotation, &vl, dv_dq, dv_dv);
     } else if rf == ReferenceFrame::World {
-        unimplemented_world();
+        // Not provided (no cost needs it): NaN makes any use visible instead of silently wrong.
+        dv_dq.fill(f64::NAN);
+        dv_dv.fill(f64::NAN);
     }
-}
-
-fn unimplemented_world() {
-    // The world-frame variant is not needed by any cost; callers get LOCAL or LOCAL_WORLD_ALIGNED.
-    debug_assert!(
-        false,
-        "frame derivatives in the WORLD frame are not provided"
-    );
 }
 
 fn to_world_aligned(

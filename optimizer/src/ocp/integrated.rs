@@ -54,7 +54,6 @@ struct Workspace {
     dx: DVector<f64>,
     jq_first: DMatrix<f64>,
     jq_second: DMatrix<f64>,
-    tmp: DMatrix<f64>,
 }
 
 impl IntegratedActionModel {
@@ -269,7 +268,6 @@ impl ActionModel for IntegratedActionModel {
             dx: DVector::zeros(2 * nv),
             jq_first: DMatrix::zeros(nv, nv),
             jq_second: DMatrix::zeros(nv, nv),
-            tmp: DMatrix::zeros(nv, nv.max(self.nu())),
         };
         ActionData::new(self.diff.state.nx(), 2 * nv, self.nu(), Box::new(ws))
     }
@@ -370,7 +368,6 @@ impl ActionModel for IntegratedActionModel {
         data.lxu *= dt;
         data.luu.copy_from(&c.luu);
         data.luu *= dt;
-        let _ = &ws.tmp;
     }
 
     fn control_bounds(&self) -> Option<(&DVector<f64>, &DVector<f64>)> {
