@@ -1,8 +1,9 @@
 //! End-to-end tests of `gait bench dynamics`: it runs and reports every row (a measurement: no timing is
 //! asserted), reads Pinocchio's timings, and fails cleanly on bad input.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
+use common::*;
+use std::process::Output;
 
 /// The rows, in order, shared with `tools/pinocchio_timing.py --json`.
 const KEYS: [&str; 7] = [
@@ -15,42 +16,8 @@ const KEYS: [&str; 7] = [
     "contact_dynamics_derivatives",
 ];
 
-fn gait(args: &[&str], cwd: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_gait"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .expect("run gait")
-}
-
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
 fn assert_success(o: &Output) {
     assert!(o.status.success(), "gait failed: {}", stderr(o));
-}
-
-/// Fails unless `o` failed cleanly: non-zero exit, an `error:` line containing every `needle`, no panic.
-fn assert_clean_failure(o: &Output, needles: &[&str]) {
-    let e = stderr(o);
-    assert!(
-        !o.status.success(),
-        "expected failure, got success; stderr: {e}"
-    );
-    assert!(!e.contains("panicked"), "panic: {e}");
-    assert!(e.contains("error"), "no error line: {e}");
-    for n in needles {
-        assert!(e.contains(n), "stderr lacks '{n}': {e}");
-    }
 }
 
 fn json(o: &Output) -> serde_json::Value {

@@ -1,38 +1,8 @@
 //! End-to-end tests of `gait model import|build|info`, good and bad input.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn gait(args: &[&str], cwd: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_gait"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .expect("run gait")
-}
-
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-/// Fails with the message unless `o` failed cleanly: non-zero exit, an `error:` line containing every `needle`,
-/// no panic.
-fn assert_clean_failure(o: &Output, needles: &[&str]) {
-    let e = stderr(o);
-    assert!(
-        !o.status.success(),
-        "expected failure, got success; stderr: {e}"
-    );
-    assert!(!e.contains("panicked"), "panic: {e}");
-    assert!(e.contains("error:"), "no error line: {e}");
-    for n in needles {
-        assert!(e.contains(n), "stderr lacks '{n}': {e}");
-    }
-}
+mod common;
+use common::*;
+use std::path::Path;
 
 /// Only the given files in `dir` (no leftovers from atomic writes).
 fn assert_dir_holds(dir: &Path, names: &[&str]) {

@@ -1,37 +1,9 @@
 //! End-to-end tests of `gait pattern extract|info|scale`, good and bad input. The extraction test needs the
 //! shared reference data (`../shared` from the repository, or `$GAITOPT_SHARED`) and is skipped loudly without.
 
+mod common;
+use common::*;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn gait(args: &[&str], cwd: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_gait"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .expect("run gait")
-}
-
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn assert_clean_failure(o: &Output, needles: &[&str]) {
-    let e = stderr(o);
-    assert!(
-        !o.status.success(),
-        "expected failure, got success; stderr: {e}"
-    );
-    assert!(!e.contains("panicked"), "panic: {e}");
-    assert!(e.contains("error:"), "no error line: {e}");
-    for n in needles {
-        assert!(e.contains(n), "stderr lacks '{n}': {e}");
-    }
-}
 
 fn dir_names(dir: &Path) -> Vec<String> {
     let mut v: Vec<String> = std::fs::read_dir(dir)
