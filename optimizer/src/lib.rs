@@ -8,6 +8,7 @@
 pub mod algorithms;
 pub mod analysis;
 pub mod gait;
+pub mod linalg;
 pub mod model;
 pub mod multibody;
 pub mod numdiff;

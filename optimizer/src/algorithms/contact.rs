@@ -214,7 +214,7 @@ fn factor_contact_space(
 /// `M⁻¹Jᵀ` from `M⁻¹` (in `data.minv`) for the derivative algorithms.
 fn fill_minv_jt(data: &Data, cd: &mut ContactData) {
     cd.jc.transpose_to(&mut cd.jc_t);
-    cd.minv_jt.gemm(1.0, &data.minv, &cd.jc_t, 0.0);
+    crate::linalg::gemm(&mut cd.minv_jt, 1.0, &data.minv, &cd.jc_t, 0.0);
 }
 
 /// Contact forward dynamics. `tau` is the generalized force (nv; zero on an unactuated free-flyer), `damping` an
@@ -372,10 +372,10 @@ fn kkt_derivative(
     dl: &mut DMatrix<f64>,
 ) {
     dl.copy_from(dc);
-    dl.gemm(1.0, jc, y, 1.0);
+    crate::linalg::gemm(dl, 1.0, jc, y, 1.0);
     delassus_solve_columns(delassus, nc, dl);
     dl.neg_mut();
-    y.gemm(1.0, minv_jt, dl, 1.0);
+    crate::linalg::gemm(y, 1.0, minv_jt, dl, 1.0);
 }
 
 /// Derivatives of [`contact_dynamics`] at the point it just solved (call it first with the same arguments):
@@ -457,8 +457,8 @@ pub fn contact_dynamics_derivatives(
     }
     let nc = cd.nc;
     // q and v: y = −M⁻¹ ∂R/∂x, then the contact correction.
-    cd.da_dq.gemm(-1.0, &data.minv, &data.dtau_dq, 0.0);
-    cd.da_dv.gemm(-1.0, &data.minv, &data.dtau_dv, 0.0);
+    crate::linalg::gemm(&mut cd.da_dq, -1.0, &data.minv, &data.dtau_dq, 0.0);
+    crate::linalg::gemm(&mut cd.da_dv, -1.0, &data.minv, &data.dtau_dv, 0.0);
     kkt_derivative(
         &cd.jc,
         &cd.minv_jt,
@@ -482,7 +482,7 @@ pub fn contact_dynamics_derivatives(
     delassus_solve_columns(&cd.delassus, nc, &mut cd.dl_dtau);
     cd.dl_dtau.neg_mut();
     cd.da_dtau.copy_from(&data.minv);
-    cd.da_dtau.gemm(1.0, &cd.minv_jt, &cd.dl_dtau, 1.0);
+    crate::linalg::gemm(&mut cd.da_dtau, 1.0, &cd.minv_jt, &cd.dl_dtau, 1.0);
 }
 
 /// Derivatives of [`impulse_dynamics`] at the point it just solved (call it first with the same arguments):
@@ -519,7 +519,7 @@ pub fn impulse_dynamics_derivatives(
         &mut data.minv,
     );
     fill_minv_jt(data, cd);
-    cd.da_dq.gemm(-1.0, &data.minv, &data.dtau_dq, 0.0);
+    crate::linalg::gemm(&mut cd.da_dq, -1.0, &data.minv, &data.dtau_dq, 0.0);
     // The constraint's q-derivative: kinematics at velocity w = v⁺ + e v⁻ (placements and J do not change).
     cd.point.copy_from(&cd.v_plus);
     cd.point.axpy(restitution, v_minus, 1.0);
@@ -560,5 +560,5 @@ pub fn impulse_dynamics_derivatives(
     cd.dl_dv *= -(1.0 + restitution);
     cd.da_dv.fill(0.0);
     cd.da_dv.fill_diagonal(1.0);
-    cd.da_dv.gemm(1.0, &cd.minv_jt, &cd.dl_dv, 1.0);
+    crate::linalg::gemm(&mut cd.da_dv, 1.0, &cd.minv_jt, &cd.dl_dv, 1.0);
 }

@@ -204,7 +204,7 @@ pub fn aba_derivatives(
         &mut data.minv,
     );
     // ∂a/∂x = −M⁻¹ ∂τ/∂x, as dense products (blocked, vectorized kernels).
-    data.ddq_dq.gemm(-1.0, &data.minv, &data.dtau_dq, 0.0);
-    data.ddq_dv.gemm(-1.0, &data.minv, &data.dtau_dv, 0.0);
+    crate::linalg::gemm(&mut data.ddq_dq, -1.0, &data.minv, &data.dtau_dq, 0.0);
+    crate::linalg::gemm(&mut data.ddq_dv, -1.0, &data.minv, &data.dtau_dv, 0.0);
     true
 }

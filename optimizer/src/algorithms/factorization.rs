@@ -101,7 +101,7 @@ pub fn inverse_from_ltdl(
         }
     }
     work.transpose_to(work_t);
-    minv.gemm(1.0, work, work_t, 0.0);
+    crate::linalg::gemm(minv, 1.0, work, work_t, 0.0);
 }
 
 /// Dense in-place Cholesky `A = L Lᵀ` of the leading `n × n` block (lower triangle); false if not positive

@@ -173,8 +173,8 @@ impl IntegratedActionModel {
                     .state
                     .jintegrate(x, &st.delta, Argument::Second, &mut st.jd);
                 st.dy_dx.copy_from(&st.jx);
-                st.dy_dx.gemm(RK_C[i] * dt, &st.jd, &p.dk_dx, 1.0);
-                st.dy_du.gemm(RK_C[i] * dt, &st.jd, &p.dk_du, 0.0);
+                crate::linalg::gemm(&mut st.dy_dx, RK_C[i] * dt, &st.jd, &p.dk_dx, 1.0);
+                crate::linalg::gemm(&mut st.dy_du, RK_C[i] * dt, &st.jd, &p.dk_du, 0.0);
             }
             // F(y) = [[0, I], [∂a/∂q, ∂a/∂v]]; dk/dx = F·dy/dx, dk/du = F·dy/du + [0; ∂a/∂u].
             ws.f.fill(0.0);
@@ -182,8 +182,8 @@ impl IntegratedActionModel {
                 ws.f[(j, nv + j)] = 1.0;
             }
             ws.f.view_mut((nv, 0), (nv, ndx)).copy_from(&st.d.fx);
-            st.dk_dx.gemm(1.0, &ws.f, &st.dy_dx, 0.0);
-            st.dk_du.gemm(1.0, &ws.f, &st.dy_du, 0.0);
+            crate::linalg::gemm(&mut st.dk_dx, 1.0, &ws.f, &st.dy_dx, 0.0);
+            crate::linalg::gemm(&mut st.dk_du, 1.0, &ws.f, &st.dy_du, 0.0);
             for c in 0..nu {
                 for r in 0..nv {
                     st.dk_du[(nv + r, c)] += st.d.fu[(r, c)];
@@ -196,13 +196,13 @@ impl IntegratedActionModel {
             data.lu.axpy(w, &cd.lu, 1.0);
             data.lu.gemv_tr(w, &st.dy_du, &cd.lx, 1.0);
             // Lxx += w dyᵀ Lxx dy
-            ws.t1.gemm(1.0, &cd.lxx, &st.dy_dx, 0.0);
+            crate::linalg::gemm(&mut ws.t1, 1.0, &cd.lxx, &st.dy_dx, 0.0);
             st.dy_dx.transpose_to(&mut ws.t2);
-            data.lxx.gemm(w, &ws.t2, &ws.t1, 1.0);
+            crate::linalg::gemm(&mut data.lxx, w, &ws.t2, &ws.t1, 1.0);
             // Lxu += w dy_xᵀ (Lxx dy_u + Lxu)
             ws.tu.copy_from(&cd.lxu);
-            ws.tu.gemm(1.0, &cd.lxx, &st.dy_du, 1.0);
-            data.lxu.gemm(w, &ws.t2, &ws.tu, 1.0);
+            crate::linalg::gemm(&mut ws.tu, 1.0, &cd.lxx, &st.dy_du, 1.0);
+            crate::linalg::gemm(&mut data.lxu, w, &ws.t2, &ws.tu, 1.0);
             // Luu += w (Luu + dy_uᵀ (Lxx dy_u + Lxu) + Lxuᵀ dy_u)
             add_scaled(&mut data.luu, w, &cd.luu);
             ws.tu2.copy_from(&st.dy_du);
@@ -225,8 +225,8 @@ impl IntegratedActionModel {
             add_scaled(&mut du, dt / 6.0 * RK_W[i], &ws.rk[i].dk_du);
         }
         data.fx.copy_from(&ws.t1);
-        data.fx.gemm(1.0, &ws.t2, &ws.f, 1.0);
-        data.fu.gemm(1.0, &ws.t2, &du, 0.0);
+        crate::linalg::gemm(&mut data.fx, 1.0, &ws.t2, &ws.f, 1.0);
+        crate::linalg::gemm(&mut data.fu, 1.0, &ws.t2, &du, 0.0);
         ws.tu = du;
     }
 }
@@ -335,13 +335,13 @@ impl ActionModel for IntegratedActionModel {
         {
             let mut b = data.fx.view_mut((0, 0), (nv, nv));
             b.copy_from(&ws.jq_first);
-            b.gemm(dt2, &ws.jq_second, &fa.columns(0, nv), 1.0);
+            crate::linalg::gemm(&mut b, dt2, &ws.jq_second, &fa.columns(0, nv), 1.0);
         }
         {
             let mut b = data.fx.view_mut((0, nv), (nv, nv));
             b.copy_from(&ws.jq_second);
             b *= dt;
-            b.gemm(dt2, &ws.jq_second, &fa.columns(nv, nv), 1.0);
+            crate::linalg::gemm(&mut b, dt2, &ws.jq_second, &fa.columns(nv, nv), 1.0);
         }
         // Rows of v⁺: ∂a/∂q·dt, I + ∂a/∂v·dt.
         for j in 0..2 * nv {
@@ -350,9 +350,13 @@ impl ActionModel for IntegratedActionModel {
             }
         }
         let nu = self.nu();
-        data.fu
-            .view_mut((0, 0), (nv, nu))
-            .gemm(dt2, &ws.jq_second, fu_a, 0.0);
+        crate::linalg::gemm(
+            &mut data.fu.view_mut((0, 0), (nv, nu)),
+            dt2,
+            &ws.jq_second,
+            fu_a,
+            0.0,
+        );
         for j in 0..nu {
             for i in 0..nv {
                 data.fu[(nv + i, j)] = fu_a[(i, j)] * dt;

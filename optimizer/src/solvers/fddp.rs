@@ -205,19 +205,19 @@ impl Solver {
             // Q-function expansion.
             // Transpose first: nalgebra's blocked kernel only serves plain products.
             d.fx.transpose_to(&mut self.fx_t);
-            self.fxt_vxx.gemm(1.0, &self.fx_t, vxx_next, 0.0);
+            crate::linalg::gemm(&mut self.fxt_vxx, 1.0, &self.fx_t, vxx_next, 0.0);
             self.qxx[t].copy_from(&d.lxx);
-            self.qxx[t].gemm(1.0, &self.fxt_vxx, &d.fx, 1.0);
+            crate::linalg::gemm(&mut self.qxx[t], 1.0, &self.fxt_vxx, &d.fx, 1.0);
             self.qx[t].copy_from(&d.lx);
             self.qx[t].gemv_tr(1.0, &d.fx, vx_next, 1.0);
             let nu = d.fu.ncols();
             if nu > 0 {
                 d.fu.transpose_to(&mut self.fu_t[t]);
-                self.fut_vxx[t].gemm(1.0, &self.fu_t[t], vxx_next, 0.0);
+                crate::linalg::gemm(&mut self.fut_vxx[t], 1.0, &self.fu_t[t], vxx_next, 0.0);
                 self.quu[t].copy_from(&d.luu);
-                self.quu[t].gemm(1.0, &self.fut_vxx[t], &d.fu, 1.0);
+                crate::linalg::gemm(&mut self.quu[t], 1.0, &self.fut_vxx[t], &d.fu, 1.0);
                 self.qxu[t].copy_from(&d.lxu);
-                self.qxu[t].gemm(1.0, &self.fxt_vxx, &d.fu, 1.0);
+                crate::linalg::gemm(&mut self.qxu[t], 1.0, &self.fxt_vxx, &d.fu, 1.0);
                 self.qu[t].copy_from(&d.lu);
                 self.qu[t].gemv_tr(1.0, &d.fu, vx_next, 1.0);
                 for i in 0..nu {
@@ -230,7 +230,7 @@ impl Solver {
                 self.vx[t].copy_from(&self.qx[t]);
                 self.vx[t].gemv_tr(-1.0, &self.gains[t], &self.qu[t], 1.0);
                 self.vxx[t].copy_from(&self.qxx[t]);
-                self.vxx[t].gemm(-1.0, &self.qxu[t], &self.gains[t], 1.0);
+                crate::linalg::gemm(&mut self.vxx[t], -1.0, &self.qxu[t], &self.gains[t], 1.0);
             } else {
                 self.vx[t].copy_from(&self.qx[t]);
                 self.vxx[t].copy_from(&self.qxx[t]);
@@ -275,7 +275,13 @@ impl Solver {
         c.solve_mut(&mut self.quu_inv);
         self.k[t].gemv(1.0, &self.quu_inv, &self.qu[t], 0.0);
         self.qxu[t].transpose_to(&mut self.box_scratch[t].qxu_t);
-        self.gains[t].gemm(1.0, &self.quu_inv, &self.box_scratch[t].qxu_t, 0.0);
+        crate::linalg::gemm(
+            &mut self.gains[t],
+            1.0,
+            &self.quu_inv,
+            &self.box_scratch[t].qxu_t,
+            0.0,
+        );
         self.chol[t] = c.unpack();
         true
     }
@@ -296,7 +302,7 @@ impl Solver {
         self.k[t].copy_from(&qp.x);
         self.k[t].neg_mut();
         self.qxu[t].transpose_to(&mut sc.qxu_t);
-        self.gains[t].gemm(1.0, &qp.hff_inv, &sc.qxu_t, 0.0);
+        crate::linalg::gemm(&mut self.gains[t], 1.0, &qp.hff_inv, &sc.qxu_t, 0.0);
         // Clamped directions do not count in the stopping criterion.
         for i in 0..nu {
             if !qp.free[i] {
