@@ -86,7 +86,8 @@ unsafe fn kernel_avx2(
     unsafe { kernel(m, n, k, alpha, a, lda, b, brs, bcs, c, ldc) }
 }
 
-/// Four columns of C at a time: for each k, four axpys of A's column (contiguous) into C's columns.
+/// Register-blocked: 8 × 4 tiles of C accumulate over all of k in registers (the arrays below vectorize to
+/// eight 4-wide registers with AVX2), then are added to C once; edges fall back to a simple loop.
 #[inline(always)]
 unsafe fn kernel(
     m: usize,
@@ -101,36 +102,57 @@ unsafe fn kernel(
     c: *mut f64,
     ldc: usize,
 ) {
+    const MR: usize = 8;
+    const NR: usize = 4;
     unsafe {
+        let m_main = m - m % MR;
+        let n_main = n - n % NR;
         let mut j = 0;
-        while j + 4 <= n {
-            let c0 = std::slice::from_raw_parts_mut(c.add(j * ldc), m);
-            let c1 = std::slice::from_raw_parts_mut(c.add((j + 1) * ldc), m);
-            let c2 = std::slice::from_raw_parts_mut(c.add((j + 2) * ldc), m);
-            let c3 = std::slice::from_raw_parts_mut(c.add((j + 3) * ldc), m);
-            for p in 0..k {
-                let col = std::slice::from_raw_parts(a.add(p * lda), m);
-                let b0 = alpha * *b.add(p * brs + j * bcs);
-                let b1 = alpha * *b.add(p * brs + (j + 1) * bcs);
-                let b2 = alpha * *b.add(p * brs + (j + 2) * bcs);
-                let b3 = alpha * *b.add(p * brs + (j + 3) * bcs);
-                for i in 0..m {
-                    let x = col[i];
-                    c0[i] += x * b0;
-                    c1[i] += x * b1;
-                    c2[i] += x * b2;
-                    c3[i] += x * b3;
+        while j < n_main {
+            let mut i = 0;
+            while i < m_main {
+                let mut acc = [[0.0f64; MR]; NR];
+                for p in 0..k {
+                    let ap = a.add(i + p * lda);
+                    let mut av = [0.0f64; MR];
+                    for r in 0..MR {
+                        av[r] = *ap.add(r);
+                    }
+                    for cc in 0..NR {
+                        let bv = *b.add(p * brs + (j + cc) * bcs);
+                        for r in 0..MR {
+                            acc[cc][r] += av[r] * bv;
+                        }
+                    }
+                }
+                for cc in 0..NR {
+                    let cp = c.add(i + (j + cc) * ldc);
+                    for r in 0..MR {
+                        *cp.add(r) += alpha * acc[cc][r];
+                    }
+                }
+                i += MR;
+            }
+            // Remaining rows of these columns.
+            for cc in 0..NR {
+                for r in m_main..m {
+                    let mut s = 0.0;
+                    for p in 0..k {
+                        s += *a.add(r + p * lda) * *b.add(p * brs + (j + cc) * bcs);
+                    }
+                    *c.add(r + (j + cc) * ldc) += alpha * s;
                 }
             }
-            j += 4;
+            j += NR;
         }
+        // Remaining columns.
         while j < n {
             let cj = std::slice::from_raw_parts_mut(c.add(j * ldc), m);
             for p in 0..k {
                 let col = std::slice::from_raw_parts(a.add(p * lda), m);
                 let bj = alpha * *b.add(p * brs + j * bcs);
-                for i in 0..m {
-                    cj[i] += col[i] * bj;
+                for r in 0..m {
+                    cj[r] += col[r] * bj;
                 }
             }
             j += 1;

@@ -101,7 +101,20 @@ pub fn inverse_from_ltdl(
         }
     }
     work.transpose_to(work_t);
-    crate::linalg::gemm(minv, 1.0, work, work_t, 0.0);
+    // W is lower triangular: column block [j, j + 4) of W Wᵀ only needs W's first j + 4 columns.
+    let mut j = 0;
+    while j < n {
+        let w = 4.min(n - j);
+        let kk = j + w;
+        crate::linalg::gemm(
+            &mut minv.view_mut((0, j), (n, w)),
+            1.0,
+            &work.view((0, 0), (n, kk)),
+            &work_t.view((0, j), (kk, w)),
+            0.0,
+        );
+        j += w;
+    }
 }
 
 /// Dense in-place Cholesky `A = L Lᵀ` of the leading `n × n` block (lower triangle); false if not positive
