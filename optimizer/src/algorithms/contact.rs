@@ -211,8 +211,16 @@ fn factor_contact_space(
     Ok(())
 }
 
-/// `M⁻¹Jᵀ` from `M⁻¹` (in `data.minv`) for the derivative algorithms.
-fn fill_minv_jt(data: &Data, cd: &mut ContactData) {
+/// `M⁻¹` (into `data.minv`, from the factorization left by the forward call) and `M⁻¹Jᵀ`, for the derivative
+/// algorithms.
+fn minv_and_minv_jt(model: &Model, data: &mut Data, cd: &mut ContactData) {
+    super::factorization::inverse_from_ltdl(
+        model,
+        &data.ltdl,
+        &mut data.ddq_dq,
+        &mut data.ddq_dv,
+        &mut data.minv,
+    );
     cd.jc.transpose_to(&mut cd.jc_t);
     crate::linalg::gemm(&mut cd.minv_jt, 1.0, &data.minv, &cd.jc_t, 0.0);
 }
@@ -394,14 +402,7 @@ pub fn contact_dynamics_derivatives(
     forces_on_joints(model, cd, contacts);
     cd.point.copy_from(&data.ddq);
     super::derivatives::rnea_derivatives(model, data, q, v, &cd.point, Some(&cd.fext));
-    super::factorization::inverse_from_ltdl(
-        model,
-        &data.ltdl,
-        &mut data.ddq_dq,
-        &mut data.ddq_dv,
-        &mut data.minv,
-    );
-    fill_minv_jt(data, cd);
+    minv_and_minv_jt(model, data, cd);
     // Derivatives of J a + γ at fixed a, contact by contact (LOCAL frames).
     for (k, c) in contacts.iter().enumerate() {
         let off = cd.offsets[k];
@@ -511,23 +512,16 @@ pub fn impulse_dynamics_derivatives(
         Some(&cd.fext),
         false,
     );
-    super::factorization::inverse_from_ltdl(
-        model,
-        &data.ltdl,
-        &mut data.ddq_dq,
-        &mut data.ddq_dv,
-        &mut data.minv,
-    );
-    fill_minv_jt(data, cd);
+    minv_and_minv_jt(model, data, cd);
     crate::linalg::gemm(&mut cd.da_dq, -1.0, &data.minv, &data.dtau_dq, 0.0);
     // The constraint's q-derivative: kinematics at velocity w = v⁺ + e v⁻ (placements and J do not change).
     cd.point.copy_from(&cd.v_plus);
     cd.point.axpy(restitution, v_minus, 1.0);
-    let zero_a = &mut data.tmp_nv;
-    zero_a.fill(0.0);
-    let za = std::mem::replace(zero_a, DVector::zeros(0));
-    super::kinematics_derivatives::forward_kinematics_derivatives(model, data, q, &cd.point, &za);
-    data.tmp_nv = za;
+    // a_free is unused by impulses: it serves as the zero acceleration.
+    cd.a_free.fill(0.0);
+    super::kinematics_derivatives::forward_kinematics_derivatives(
+        model, data, q, &cd.point, &cd.a_free,
+    );
     for (k, c) in contacts.iter().enumerate() {
         let off = cd.offsets[k];
         super::kinematics_derivatives::frame_velocity_derivatives(

@@ -102,9 +102,7 @@ impl ShootingProblem {
         xs[0].copy_from(&self.x0);
         for k in 0..self.horizon() {
             self.running[k].calc(&mut self.running_data[k], &xs[k], Some(&us[k]));
-            let (head, tail) = xs.split_at_mut(k + 1);
-            let _ = head;
-            tail[0].copy_from(&self.running_data[k].xnext);
+            xs[k + 1].copy_from(&self.running_data[k].xnext);
         }
         let t = self.horizon();
         self.terminal.calc(&mut self.terminal_data, &xs[t], None);
