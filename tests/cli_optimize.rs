@@ -110,6 +110,7 @@ fn a_short_solve_writes_every_output_deterministically() {
     for f in [
         "model.urdf",
         "trajectory.csv",
+        "guess.csv",
         "joint_angles.mot",
         "problem.json",
         "solver.csv",

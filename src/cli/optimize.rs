@@ -368,6 +368,10 @@ fn solve_one(
     let xs = solver.xs.clone();
     let us = solver.us.clone();
     let traj = gp.trajectory(&xs, &us);
+    // The initial guess in the same layout, so the identical problem can be rebuilt and solved elsewhere
+    // (tools/crocoddyl_rebuild.py) from the very same start.
+    let (gx, gu) = (gp.guess_xs.clone(), gp.guess_us.clone());
+    let guess = gp.trajectory(&gx, &gu);
     let contacts = gp.contacts_per_node();
     let figures = gait_figures(&traj, &contacts, subject.mass)?;
     let desc = ModelDescription::load(&args.model)?;
@@ -412,6 +416,7 @@ fn solve_one(
     let files: Vec<(&str, Vec<u8>)> = vec![
         ("model.urdf", urdf.as_bytes().to_vec()),
         ("trajectory.csv", traj.to_csv_string()?.into_bytes()),
+        ("guess.csv", guess.to_csv_string()?.into_bytes()),
         ("joint_angles.mot", mot.into_bytes()),
         ("problem.json", serde_json::to_vec_pretty(&problem_json)?),
         ("solver.csv", recorder.to_csv().into_bytes()),
