@@ -363,6 +363,17 @@ fn kinematic_residuals(
                 d.o_mf[f].translation + Vector3::new(s(), s(), s()),
             )),
         ));
+        out.push((
+            format!("translation {name} offset"),
+            Box::new(
+                ResidualFrameTranslation::new(
+                    model.clone(),
+                    f,
+                    d.o_mf[f].translation + Vector3::new(s(), s(), s()),
+                )
+                .with_offset(Vector3::new(s(), s(), s())),
+            ),
+        ));
         let off = Motion::new(Vector3::new(s(), s(), s()), Vector3::new(s(), s(), s()));
         out.push((
             format!("placement {name}"),

@@ -1,8 +1,8 @@
 //! Measures replay variants of a plan (`cargo run --release -p gait-validate --example replays -- DIR
 //! [KEY=VALUE …]`): open and closed loop, with MuJoCo's contacts or the plan's forces applied, printing the time
 //! of the fall, the CoM RMS and the time within 5 cm. Keys: `timestep`, `integrator` (Euler, implicit, RK4),
-//! `feedback_at_nodes`, `interpolate` (true/false), `stepping` (grid, exact), `at` (site, plan_point),
-//! `solref` (contact time constant), `heel_w` (half width of the heels' spheres), `kd_cap` (diagonal damping
+//! `feedback_at_nodes`, `implicit_damping`, `interpolate` (true/false), `stepping` (grid, exact), `at` (site, plan_point),
+//! `solref` (contact time constant), `friction` (sliding), `floor` (height, m), `only` (one mode), `heel_w` (half width of the heels' spheres), `kd_cap` (diagonal damping
 //! gains capped at kd_cap·M_jj/h), `armature`, `damping` (on the light distal joints), `trace` (a mode name: per-node worst joint error).
 
 use gait_mjcf::MujocoConfig;
@@ -22,6 +22,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut mcfg = MujocoConfig::default();
     let mut vcfg = ValidationConfig::default();
     let mut trace = String::new();
+    let mut only = String::new();
     let mut kd_cap: Option<f64> = None;
     let mut armature = (0.0, 0.0);
     for a in &args[1..] {
@@ -36,6 +37,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     _ => return Err("integrator".into()),
                 }
             }
+            "implicit_damping" => vcfg.replay.implicit_damping = v.parse()?,
             "feedback_at_nodes" => vcfg.replay.feedback_at_nodes = v.parse()?,
             "interpolate" => vcfg.replay.interpolate_reference = v.parse()?,
             "trace" => trace = v.to_string(),
@@ -54,6 +56,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 }
             }
             "solref" => mcfg.contact.solref[0] = v.parse()?,
+            "friction" => mcfg.contact.friction[0] = v.parse()?,
+            "floor" => mcfg.floor.height = v.parse()?,
+            "only" => only = v.to_string(),
             "kd_cap" => kd_cap = Some(v.parse()?),
             "armature" => armature.0 = v.parse()?,
             "damping" => armature.1 = v.parse()?,
@@ -116,6 +121,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ("closed_contacts", Control::ClosedLoop, false, false),
     ];
     for (name, control, pf, rigid) in modes {
+        if !only.is_empty() && only != name {
+            continue;
+        }
         let s = if pf {
             &sim_pf
         } else if rigid {

@@ -71,6 +71,12 @@ pub struct ReplayConfig {
     pub feedback_at_nodes: bool,
     /// How the node intervals are divided into MuJoCo steps.
     pub stepping: NodeStepping,
+    /// Closed loop: integrate the feedback law's diagonal velocity gains (`K_k[j, v_j]` where positive)
+    /// implicitly, as MuJoCo joint damping, and the rest of the law explicitly. The law is the same in
+    /// continuous time; explicit stepping of a stance joint's gain (`K_v h / M_jj` up to 4 at 2 ms, stable only
+    /// below 2) makes the loop diverge as soon as its foot is not held as rigidly as in the plan.
+    #[serde(default)]
+    pub implicit_damping: bool,
 }
 
 /// How the node intervals of a plan are divided into MuJoCo steps.

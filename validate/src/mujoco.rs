@@ -730,6 +730,37 @@ impl MjModel {
         Ok(())
     }
 
+    /// Viscous damping of dof `dof` (`dof_damping`, N·m·s/rad).
+    pub fn dof_damping(&self, dof: usize) -> Result<f64, MujocoError> {
+        let nv = self.nv();
+        if dof >= nv {
+            return Err(MujocoError::Invalid(format!("dof {dof} (nv {nv})")));
+        }
+        // SAFETY: dof < nv and the array has nv entries.
+        Ok(unsafe { *self.raw().dof_damping.add(dof) })
+    }
+
+    /// Sets the viscous damping of dof `dof` through a shared reference, as [`MjModel::set_equality`] does: a
+    /// replay integrates the diagonal velocity gains of its feedback law as joint damping, which MuJoCo's Euler
+    /// and implicit integrators treat implicitly.
+    ///
+    /// # Safety
+    ///
+    /// No other reference to the model's `dof_damping` entries may be in use, and no simulation with this model
+    /// may run concurrently (on another thread) while this call writes them.
+    pub unsafe fn set_dof_damping_shared(&self, dof: usize, damping: f64) -> Result<(), MujocoError> {
+        let nv = self.nv();
+        if dof >= nv || !(damping >= 0.0 && damping.is_finite()) {
+            return Err(MujocoError::Invalid(format!(
+                "dof {dof} (nv {nv}), damping {damping}: out of range"
+            )));
+        }
+        let m = self.raw();
+        // SAFETY: dof < nv, the array has nv entries, and the caller guarantees exclusive use.
+        unsafe { *m.dof_damping.add(dof) = damping };
+        Ok(())
+    }
+
     /// Whether contact constraints are enabled (`mjDSBL_CONTACT` not set).
     pub fn contacts_enabled(&self) -> bool {
         self.raw().opt.disableflags & (sys::mjDSBL_CONTACT as c_int) == 0

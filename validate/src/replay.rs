@@ -190,6 +190,39 @@ impl Sim {
     }
 }
 
+/// Restores the models' dof damping changed by a replay's implicit gains, however the replay ends.
+struct DampingGuard<'a> {
+    models: Vec<&'a MjModel>,
+    dofs: Vec<usize>,
+    original: Vec<f64>,
+}
+
+impl<'a> DampingGuard<'a> {
+    fn new(models: &[&'a MjModel], dofs: &[usize]) -> Result<Self, MujocoError> {
+        let original = dofs
+            .iter()
+            .map(|&d| models[0].dof_damping(d))
+            .collect::<Result<_, _>>()?;
+        Ok(Self {
+            models: models.to_vec(),
+            dofs: dofs.to_vec(),
+            original,
+        })
+    }
+}
+
+impl Drop for DampingGuard<'_> {
+    fn drop(&mut self) {
+        for m in &self.models {
+            for (&dof, &d) in self.dofs.iter().zip(&self.original) {
+                // SAFETY: the replay's data is no longer stepping when the guard drops. The values were read
+                // from this model, so the call cannot fail.
+                let _ = unsafe { m.set_dof_damping_shared(dof, d) };
+            }
+        }
+    }
+}
+
 /// The velocity-product acceleration `(J̇v)_p` (world, m/s²) of the point at `offset` in `frame`'s coordinates:
 /// its classical acceleration at zero joint accelerations, gravity excluded (`data` from
 /// [`forward_kinematics_acc`] with `a = 0`, and [`update_frame_placements`]). In the frame's coordinates, with
@@ -596,6 +629,18 @@ pub fn replay_observed(
     }
     let total = node_step[n];
     let all_models: Vec<&MjModel> = std::iter::once(mj).chain(models.iter()).collect();
+    // Diagonal velocity gains as implicit joint damping (closed loop only); restored when the run ends.
+    let implicit = cfg.replay.implicit_damping && matches!(control, Control::ClosedLoop) && !rk4;
+    let dofs: Vec<usize> = if implicit {
+        tr.joint_names
+            .iter()
+            .map(|name| Ok(mj.joint(mj.id(ObjKind::Joint, name)?)?.2))
+            .collect::<Result<_, MujocoError>>()?
+    } else {
+        Vec::new()
+    };
+    let restore = DampingGuard::new(&all_models, &dofs)?;
+    let mut gain_damping = vec![0.0; dofs.len()];
     let mut d = MjData::new(mj)?;
     let qpos0 = sim.map.qpos_from_q(&tr.q[0])?;
     let qvel0 = sim.map.qvel_from_v(&tr.q[0], &tr.v[0])?;
@@ -645,6 +690,17 @@ pub fn replay_observed(
                 sim.set_rigid_node(plan, k, &all_models, Some((&q, &v)))?;
             } else if s == 0 || node_step[k] == s {
                 sim.set_rigid_node(plan, k, &all_models, None)?;
+            }
+        }
+        if implicit && (s == 0 || node_step[k] == s) {
+            let kk = &plan.gains.k[k];
+            for (j, &dof) in dofs.iter().enumerate() {
+                gain_damping[j] = kk[(j, model.nv + 6 + j)].max(0.0);
+                let total_damping = restore.original[j] + gain_damping[j];
+                for m in &all_models {
+                    // SAFETY: between steps of the only simulation using these models (see set_rigid_node).
+                    unsafe { m.set_dof_damping_shared(dof, total_damping)? };
+                }
             }
         }
         let tm = Instant::now();
@@ -726,7 +782,12 @@ pub fn replay_observed(
                     any = true;
                     rec.saturated[j] = true;
                 }
-                ctrl[sim.actuators[j]] = c;
+                // MuJoCo applies −d·v⁺ implicitly: add d·v now so that the explicit part keeps −d·(v − v*).
+                ctrl[sim.actuators[j]] = if implicit {
+                    c + gain_damping[j] * v[6 + j]
+                } else {
+                    c
+                };
             }
         }
         if any {
@@ -1017,7 +1078,7 @@ mod tests {
     /// below the feedforward (restoring); a base displaced forward gives the base column's response, in the
     /// pelvis frame.
     #[test]
-    fn feedback_restores() {
+    fn feedbackrestores() {
         let model = s01();
         let nv = model.nv;
         let nu = model.nu();

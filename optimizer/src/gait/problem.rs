@@ -25,14 +25,20 @@
 //! - `toe_velocity` (1e5): the swing toe's linear velocity at the last node of each half cycle (phases 4 and 8),
 //!   so that the foot lands at rest;
 //! - `torque` (1e-3): `‖u‖²`;
-//! - `posture` (0.1; 10 at the last node of each half cycle and the terminal node): `x ⊖ (q_p, 0)` with the
-//!   phase-end posture `q_p` (or the mid-phase one before the phase's midpoint), base translation excluded, the
+//! - `posture` (0.1, `physical` 0.3; 10 at the last node of each half cycle and the terminal node):
+//!   `x ⊖ (q_p, 0)` with the phase-end posture `q_p` (or the mid-phase one before the phase's midpoint), base
+//!   translation excluded (`physical`: the base's linear velocity too, `posture_base_velocity`), the
 //!   trunk's rows (pelvis orientation, lumbar joints) × `posture_trunk` (10: at 1 the trunk pitches by 20–35°
 //!   to balance, where people keep it within about 5°). The velocities are part of the residual: a posture
 //!   cost on `q` alone leaves the light distal segments free to swing through their whole range;
-//! - `joint_limits` (1e3): a quadratic barrier keeping the joint angles inside the model's limits and the joint
-//!   rates within `velocity_limit`;
-//! - `landing_<frame>`, `landing_velocity_<frame>` (1e4 each; `physical` 1e5 and 1e3; not in the paper):
+//! - `joint_limits` (1e3): a quadratic barrier keeping the joint angles inside the model's limits (narrowed by
+//!   `joint_range_deg`: `physical` stops the knees at full extension, where the model allows 20° beyond) and
+//!   the joint rates within `velocity_limit`;
+//! - `ground_<frame>_medial`, `ground_<frame>_lateral` (`physical` only, `foot_edges`; weight `ground`): on a
+//!   foot standing on its heel or toe point alone, the point's medial and lateral edges (± the sole half-width
+//!   along the frame's y axis) stay above the floor, so that the foot pivots on its forefoot or heel without
+//!   rolling over (a point contact leaves the roll free, a foot does not);
+//! - `landing_<frame>`, `landing_velocity_<frame>` (1e4 each; `physical` 1e6 and 1e3; not in the paper):
 //!   at the node that creates a contact
 //!   (and at the terminal node for the next cycle's foot flat), the frame's placement towards its contact
 //!   reference and its velocity towards zero. Without an impulse model a rigid contact created away from its
@@ -131,12 +137,18 @@ pub struct Weights {
     pub toe_velocity: f64,
     /// Torque regularization.
     pub torque: f64,
-    /// Posture (and velocity) towards the phase-end posture.
-    pub posture: f64,
+    /// Posture (and velocity) towards the phase-end posture. Unset: 0.1 for `paper`; 0.3 for `physical`
+    /// (s01: 83 iterations instead of 353, Table I 6/12 rows within 5° of the paper's instead of 4/12).
+    pub posture: Option<f64>,
     /// Posture at the last node of each half cycle and the terminal node.
     pub posture_end: f64,
     /// Multiplier of the velocity rows of the posture residual (towards zero joint rates).
     pub posture_velocity: f64,
+    /// Multiplier of the posture weights of the base's linear velocity rows (the posture residual's target
+    /// velocity is zero, and a walking body's is not). Unset: 1 for `paper` (as the converged Crocoddyl
+    /// problem had it); 0 for `physical`, where the 10-fold posture weight at the last node of each half cycle
+    /// otherwise asks the walker to stop there: the heel strikes braked the body with 4.5–6.5 body weights.
+    pub posture_base_velocity: Option<f64>,
     /// Multiplier of the posture weights of the trunk (pelvis orientation and lumbar joints, angles and rates).
     /// Not in the paper: at 1 the trunk pitches by 20–35° to balance, where people keep it within 5°.
     pub posture_trunk: f64,
@@ -171,10 +183,11 @@ impl Default for Weights {
             ground: 50e3,
             toe_velocity: 1e5,
             torque: 1e-3,
-            posture: 0.1,
+            posture: None,
             posture_end: 10.0,
             posture_trunk: 10.0,
             posture_velocity: 1.0,
+            posture_base_velocity: None,
             joint_limits: 1e3,
             landing: None,
             landing_velocity: None,
@@ -234,6 +247,18 @@ pub struct ProblemConfig {
     /// landing heel a centimetre above the floor with the stance toe on it. Unset: on for `physical` (with its
     /// landing weights all nine converge in 150–329 iterations instead of 166–966), off for `paper`.
     pub consistent_targets: Option<bool>,
+    /// Keep a foot that stands on its heel or toe point alone from rolling: a ground barrier (weight `ground`)
+    /// on the point's medial and lateral edges, `sole_half_width` to either side along the frame's y axis.
+    /// A point contact leaves the roll free, and the optimizer used it (s01's right foot rolled 12° on its toe,
+    /// its medial edge 9 mm under the floor), where a real forefoot, and the replay's three spheres, cannot.
+    /// Unset: on for `physical`, off for `paper`.
+    pub foot_edges: Option<bool>,
+    /// Weigh the terminal node like a running node: its costs × the last interval's time step. A terminal cost
+    /// is not multiplied by a time step (Crocoddyl's convention), so the end of the cycle's posture (10, on the
+    /// joint rates too), landing and toe-velocity costs weighed about 100 times their first-half-cycle
+    /// counterparts: the plan braked into the last heel strike (4.5 body weights in one node), after a
+    /// near-ballistic phase 7 on an unloaded trailing toe. Unset: on for `physical`, off for `paper`.
+    pub terminal_dt: Option<bool>,
     /// Whether the drift cost also holds the flat (6D) soles, not only heel and toe points (off: the soles'
     /// Baumgarte terms keep them within millimetres, and the extra stiffness kept 3 of 9 paper solves from
     /// converging in 500 iterations).
@@ -257,6 +282,12 @@ pub struct ProblemConfig {
     pub limit_smoothing: Option<f64>,
     /// Joint velocity limit (rad/s) of the velocity barrier.
     pub velocity_limit: f64,
+    /// Narrower ranges (degrees, `[lower, upper]`) than the model's for the joint-limit barrier, by joint
+    /// name; each bound is clipped to the model's range. Unset: for `physical` the knees stop at full
+    /// extension (`knee_angle_* ≤ 0°`; the LAAS model allows 20° of hyperextension, the OLI trial never goes
+    /// past −3°, and with the model's range the optimizer locked the stance knee at +18° and vaulted over it
+    /// in phase 7, the toe unloaded to 30 N before a 6.5-body-weight heel strike); none for `paper`.
+    pub joint_range_deg: Option<std::collections::BTreeMap<String, [f64; 2]>>,
     /// Smallest height of the swing toe above the floor in the flexing phase (m; the ground barrier's bound).
     pub clearance: f64,
     /// Scale the pattern's positions by the subject model's leg length (hip centre above the sole, neutral
@@ -295,9 +326,12 @@ impl Default for ProblemConfig {
             torsion: 0.01,
             drift_on_soles: false,
             consistent_targets: None,
+            foot_edges: None,
+            terminal_dt: None,
             ground_smoothing: None,
             limit_smoothing: None,
             velocity_limit: 20.0,
+            joint_range_deg: None,
             clearance: 0.015,
             mid_targets: true,
             scale_by_leg_length: true,
@@ -320,12 +354,13 @@ impl ProblemConfig {
         }
     }
 
-    /// The landing placement and velocity weights in effect (unset: 1e4 and 1e4 for `paper`; 1e5 and 1e3 for
-    /// `physical`, whose soft-floor replay needs the landing heel on the floor: 1e4 left it 9 mm up).
+    /// The landing placement and velocity weights in effect (unset: 1e4 and 1e4 for `paper`; 1e6 and 1e3 for
+    /// `physical`, whose soft-floor replay needs the landing heel on the floor: 1e4 left it 9 mm up, 1e5 8 mm,
+    /// 1e6 less than 5 mm; with the physical preset's other defaults 1e6 converges as fast as 1e5).
     pub fn landing_weights(&self) -> (f64, f64) {
         let (p, v) = match self.preset {
             Preset::Paper => (1e4, 1e4),
-            Preset::Physical => (1e5, 1e3),
+            Preset::Physical => (1e6, 1e3),
         };
         (
             self.weights.landing.unwrap_or(p),
@@ -339,6 +374,46 @@ impl ProblemConfig {
             .unwrap_or(self.preset == Preset::Physical)
     }
 
+    /// The multiplier of [`Weights::posture_base_velocity`] in effect.
+    pub fn posture_base_velocity(&self) -> f64 {
+        self.weights
+            .posture_base_velocity
+            .unwrap_or(match self.preset {
+                Preset::Paper => 1.0,
+                Preset::Physical => 0.0,
+            })
+    }
+
+    /// The posture weight in effect ([`Weights::posture`]).
+    pub fn posture_weight(&self) -> f64 {
+        self.weights.posture.unwrap_or(match self.preset {
+            Preset::Paper => 0.1,
+            Preset::Physical => 0.3,
+        })
+    }
+
+    /// The joint ranges of [`ProblemConfig::joint_range_deg`] in effect.
+    pub fn joint_ranges(&self) -> std::collections::BTreeMap<String, [f64; 2]> {
+        match (&self.joint_range_deg, self.preset) {
+            (Some(r), _) => r.clone(),
+            (None, Preset::Physical) => ["knee_angle_r", "knee_angle_l"]
+                .iter()
+                .map(|n| (n.to_string(), [-180.0, 0.0]))
+                .collect(),
+            (None, Preset::Paper) => Default::default(),
+        }
+    }
+
+    /// Whether [`ProblemConfig::terminal_dt`] is in effect.
+    pub fn terminal_scaled(&self) -> bool {
+        self.terminal_dt.unwrap_or(self.preset == Preset::Physical)
+    }
+
+    /// Whether the edge barriers of [`ProblemConfig::foot_edges`] are in effect.
+    pub fn foot_edges_on(&self) -> bool {
+        self.foot_edges.unwrap_or(self.preset == Preset::Physical)
+    }
+
     /// This configuration with every preset-dependent default written out (what `problem.json` records, so the
     /// file rebuilds the problem without knowing the presets).
     pub fn resolved(&self) -> ProblemConfig {
@@ -348,6 +423,11 @@ impl ProblemConfig {
         c.weights.landing_velocity = Some(landing_velocity);
         c.weights.contact_drift = Some(self.drift_weight());
         c.consistent_targets = Some(self.targets_consistent());
+        c.foot_edges = Some(self.foot_edges_on());
+        c.terminal_dt = Some(self.terminal_scaled());
+        c.weights.posture = Some(self.posture_weight());
+        c.weights.posture_base_velocity = Some(self.posture_base_velocity());
+        c.joint_range_deg = Some(self.joint_ranges());
         c.ground_smoothing = Some(self.ground_delta());
         c.limit_smoothing = Some(self.limit_delta());
         c
@@ -454,10 +534,11 @@ impl ProblemConfig {
             ("ground", w.ground),
             ("toe_velocity", w.toe_velocity),
             ("torque", w.torque),
-            ("posture", w.posture),
+            ("posture", self.posture_weight()),
             ("posture_end", w.posture_end),
             ("posture_trunk", w.posture_trunk),
             ("posture_velocity", w.posture_velocity),
+            ("posture_base_velocity", self.posture_base_velocity()),
             ("joint_limits", w.joint_limits),
             ("landing", self.landing_weights().0),
             ("landing_velocity", self.landing_weights().1),
@@ -1064,11 +1145,35 @@ pub fn build_gait_problem(
     x_lim_ref[6] = 1.0;
     let mut lb = DVector::from_element(ndx, f64::NEG_INFINITY);
     let mut ub = DVector::from_element(ndx, f64::INFINITY);
+    let ranges = config.joint_ranges();
+    for (name, [a, b]) in &ranges {
+        let field = format!("problem.joint_range_deg.{name}");
+        if !joints.contains(&name.as_str()) {
+            return Err(GaitProblemError::Invalid {
+                file: file.into(),
+                field,
+                value: format!("{:?}", [a, b]),
+                reason: "not a joint of the model".into(),
+            });
+        }
+        if !(a.is_finite() && b.is_finite() && a < b) {
+            return Err(GaitProblemError::Invalid {
+                file: file.into(),
+                field,
+                value: format!("{:?}", [a, b]),
+                reason: "must be finite [lower, upper] degrees with lower < upper".into(),
+            });
+        }
+    }
     for j in 0..m.nu() {
         let (lo, hi) = (m.lower_position_limit[7 + j], m.upper_position_limit[7 + j]);
         if lo.is_finite() && hi.is_finite() && lo < hi {
             lb[6 + j] = lo;
             ub[6 + j] = hi;
+            if let Some([a, b]) = ranges.get(joints[j]) {
+                lb[6 + j] = a.to_radians().clamp(lo, hi);
+                ub[6 + j] = b.to_radians().clamp(lo, hi);
+            }
         }
         lb[m.nv + 6 + j] = -config.velocity_limit;
         ub[m.nv + 6 + j] = config.velocity_limit;
@@ -1094,6 +1199,9 @@ pub fn build_gait_problem(
     }
     for i in 0..m.nv {
         posture_w[m.nv + i] *= w.posture_velocity;
+    }
+    for i in 0..3 {
+        posture_w[m.nv + i] *= config.posture_base_velocity();
     }
     let physical = config.preset == Preset::Physical;
     let half_cycle_end = |p: usize| pattern.phases[p].kind == PhaseKind::LandingToes;
@@ -1173,6 +1281,49 @@ pub fn build_gait_problem(
                 ),
                 w.ground,
             );
+        }
+        // A foot on one point contact does not roll: both edges of that point stay above the floor.
+        if config.foot_edges_on() {
+            for (frame, kind) in &node.contacts {
+                if *kind != ContactKind::Point3D {
+                    continue;
+                }
+                let side = side_of(frame);
+                let partner = if frame.starts_with("toe") {
+                    "heel"
+                } else {
+                    "toe"
+                };
+                let on = |f: String| node.contacts.iter().any(|(g, _)| *g == f);
+                if on(format!("sole_{side}")) || on(format!("{partner}_{side}")) {
+                    continue;
+                }
+                let f = m.frame_id(frame).expect("checked");
+                let hw = if frame.starts_with("toe") {
+                    config.sole_half_width[1]
+                } else {
+                    config.sole_half_width[0]
+                };
+                // Frame y points to the left: medial is −y on the left foot, +y on the right.
+                let medial = if side == "l" { -hw } else { hw };
+                for (edge, y) in [("medial", medial), ("lateral", -medial)] {
+                    let lb =
+                        DVector::from_vec(vec![f64::NEG_INFINITY, f64::NEG_INFINITY, 0.0]);
+                    c.add(
+                        format!("ground_{frame}_{edge}"),
+                        Box::new(
+                            ResidualFrameTranslation::new(model.clone(), f, Vector3::zeros())
+                                .with_offset(Vector3::new(0.0, y, 0.0)),
+                        ),
+                        Activation::barrier(
+                            lb,
+                            DVector::from_element(3, f64::INFINITY),
+                            config.ground_delta(),
+                        ),
+                        w.ground,
+                    );
+                }
+            }
         }
         if last_of_half {
             let toe = m
@@ -1325,7 +1476,7 @@ pub fn build_gait_problem(
             if last_of_half {
                 w.posture_end
             } else {
-                w.posture
+                config.posture_weight()
             },
         );
         c.add(
@@ -1388,6 +1539,12 @@ pub fn build_gait_problem(
                         w.contact_force,
                     );
                 }
+            }
+        }
+        if terminal && config.terminal_scaled() {
+            let dt = nodes[k - 1].dt;
+            for item in &mut c.items {
+                item.weight *= dt;
             }
         }
         c

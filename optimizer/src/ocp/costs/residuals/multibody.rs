@@ -171,8 +171,9 @@ fn frame_ws(model: &Model) -> Box<dyn Any + Send + Sync> {
     })
 }
 
-/// `r = p_f(q) − p_ref`: a frame's origin in the world. `Rx = [R_f·J_local,lin, 0]` (the linear rows of the
-/// LOCAL_WORLD_ALIGNED Jacobian).
+/// `r = p(q) − p_ref`: a point fixed in a frame (its origin unless [`ResidualFrameTranslation::with_offset`]),
+/// in the world. `Rx = [J_lin − [R_f·o]× J_ang, 0]` with the LOCAL_WORLD_ALIGNED Jacobian of the frame and the
+/// offset `o` in the frame's coordinates.
 pub struct ResidualFrameTranslation {
     /// The model (sizes the workspace).
     pub model: Arc<Model>,
@@ -180,6 +181,8 @@ pub struct ResidualFrameTranslation {
     pub frame: usize,
     /// Target position (world).
     pub reference: Vector3<f64>,
+    /// The point in the frame's coordinates (zero: the frame's origin).
+    pub offset: Vector3<f64>,
 }
 
 impl ResidualFrameTranslation {
@@ -190,7 +193,15 @@ impl ResidualFrameTranslation {
             model,
             frame,
             reference,
+            offset: Vector3::zeros(),
         }
+    }
+
+    /// The same residual for the point at `offset` in the frame's coordinates (e.g. the medial edge of a toe
+    /// contact, to keep a foot pivoting on its toe from rolling into the floor).
+    pub fn with_offset(mut self, offset: Vector3<f64>) -> Self {
+        self.offset = offset;
+        self
     }
 }
 
@@ -211,7 +222,8 @@ impl Residual for ResidualFrameTranslation {
         _u: Option<&DVector<f64>>,
         s: &Shared,
     ) {
-        let p = frame_placement(&self.model, mb_data(s), self.frame).translation - self.reference;
+        let p = frame_placement(&self.model, mb_data(s), self.frame).act_point(&self.offset)
+            - self.reference;
         r.copy_from_slice(p.as_slice());
     }
 
@@ -227,26 +239,43 @@ impl Residual for ResidualFrameTranslation {
         let ws = ws
             .downcast_mut::<FrameWs>()
             .expect("workspace of ResidualFrameTranslation");
+        let data = mb_data(s);
         frame_jacobian(
             &self.model,
-            mb_data(s),
+            data,
             self.frame,
             ReferenceFrame::LocalWorldAligned,
             &mut ws.j,
         );
-        for c in 0..self.model.nv {
-            for row in 0..3 {
-                rx[(row, c)] = ws.j[(row, c)];
+        if self.offset == Vector3::zeros() {
+            for c in 0..self.model.nv {
+                for row in 0..3 {
+                    rx[(row, c)] = ws.j[(row, c)];
+                }
+            }
+        } else {
+            // v_p = v + ω × (R o) = v − [R o]× ω.
+            let a = frame_placement(&self.model, data, self.frame).rotation * self.offset;
+            for c in 0..self.model.nv {
+                let w = Vector3::new(ws.j[(3, c)], ws.j[(4, c)], ws.j[(5, c)]);
+                let v = Vector3::new(ws.j[(0, c)], ws.j[(1, c)], ws.j[(2, c)]) + w.cross(&a);
+                for row in 0..3 {
+                    rx[(row, c)] = v[row];
+                }
             }
         }
     }
 
     fn describe(&self) -> serde_json::Value {
-        serde_json::json!({
+        let mut d = serde_json::json!({
             "kind": "frame_translation",
             "frame": self.model.frames[self.frame].name,
             "reference": self.reference.as_slice(),
-        })
+        });
+        if self.offset != Vector3::zeros() {
+            d["offset"] = serde_json::json!(self.offset.as_slice());
+        }
+        d
     }
 }
 
