@@ -2,8 +2,8 @@
 //! fails if any guarded figure got worse than the values committed in `tests/data/mujoco_guard.json` by more
 //! than its tolerance. Update that file only on purpose, with a commit message saying why.
 //!
-//! Today's closed-loop replay still falls (see the file's `note`): the guard keeps that from getting worse and
-//! turns into the full test (no fall, CoM drift ≤ 1 cm) once the replay completes the cycle.
+//! The closed-loop replay on MuJoCo's soft floor must complete the cycle (no fall) with its CoM and swing-foot
+//! drift within the committed limits (below the 1 cm and 2 cm), and so must the rigid-contact replay.
 
 mod common;
 
@@ -103,6 +103,11 @@ fn default_subject_optimizes_and_its_replay_does_not_get_worse() {
             "closed_loop.com_rms_cm",
             num(cl, &["com_rms_cm"]),
             num(&guard, &["closed_loop", "com_rms_cm"]),
+        );
+        worse(
+            "closed_loop.swing_foot_rms_cm",
+            num(cl, &["swing_foot_rms_cm"]),
+            num(&guard, &["closed_loop", "swing_foot_rms_cm"]),
         );
     }
     // In the optimizer's own contact model (the plan's contacts held rigidly in MuJoCo) the gains track the

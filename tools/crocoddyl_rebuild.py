@@ -10,11 +10,14 @@ solver.csv and the model.urdf that problem.json names). The script
    LOCAL contacts and Baumgarte gains, the costs with their weights, activations and references, semi-implicit
    Euler with the node's dt, the terminal node, x0, the torque limits as control bounds;
 2. checks that it is the same problem: Crocoddyl's cost of our solution (trajectory.csv) against summary.json's
-   cost, per-cost sums, the one-step dynamics gaps of our controls, the contact forces, CoM and foot points
-   written in trajectory.csv; it stops (exit 2) when the worst relative difference exceeds --tolerance;
-3. solves it with SolverBoxFDDP from guess.csv with problem.json's solver settings, and times problem.calc,
-   problem.calcDiff and the backward pass at the solution (median of --repeats);
-4. prints a side-by-side table against summary.json (and writes it as JSON with --json).
+   cost (and per cost name), the one-step dynamics gaps of our controls, the contact forces, CoM and foot
+   points written in trajectory.csv, and the first search direction from guess.csv (Σ‖Qu‖² against row 0 of
+   solver.csv); it stops (exit 2) when a relative cost or direction difference exceeds --tolerance or a gap
+   (or force, relative to the largest) exceeds --gap-tolerance, before timing anything;
+3. solves it with SolverBoxFDDP from guess.csv with problem.json's solver settings (in-solve phase times from
+   Crocoddyl's profiler), and times problem.calc, problem.calcDiff and the backward pass at its solution
+   (median of --repeats);
+4. prints a side-by-side table against summary.json and solver.csv (and writes it as JSON with --json).
 
 Contact references. problem.json's `nodes[].contacts[]` carry the pattern's placements; the solver's
 references are derived from them in build_gait_problem (phase 1: the frames at x0 put on the floor; later
@@ -70,7 +73,8 @@ import crocoddyl  # noqa: E402
 
 
 def read_trajectory(path, joint_names):
-    """xs (N + 1), us (N) and the other columns of a trajectory.csv/guess.csv (see optimizer/src/gait/trajectory.rs)."""
+    """xs (N + 1), us (N), the table and its column index of a trajectory.csv or guess.csv (the columns:
+    optimizer/src/gait/trajectory.rs)."""
     with open(path, newline="") as f:
         rows = list(csv.reader(f))
     head, body = rows[0], [[float(v) for v in r] for r in rows[1:] if r]
@@ -284,7 +288,7 @@ PYTHON_RESIDUALS = []  # names of the costs rebuilt with a Python residual
 PARTS = {"linear": [0, 1, 2], "angular": [3, 4, 5], "full": [0, 1, 2, 3, 4, 5]}
 
 
-def make_cost(state, nu, cost, contact_names, lwa):
+def make_cost(state, nu, cost, lwa):
     """A CostModelResidual for one cost entry of problem.json."""
     res, act = cost["residual"], cost["activation"]
     kind = res["kind"]
@@ -313,13 +317,8 @@ def make_cost(state, nu, cost, contact_names, lwa):
         r = crocoddyl.ResidualModelState(state, np.array(res["reference"]), nu)
     elif kind == "control":
         r = crocoddyl.ResidualModelControl(state, np.array(res["reference"]))
-    elif kind == "contact_force":
-        name, kd = contact_names[res["contact"]]
-        ref = np.zeros(6)
-        ref[: len(res["reference"])] = res["reference"]
-        r = crocoddyl.ResidualModelContactForce(state, fid(name), pin.Force(ref), 6 if kd == "6d" else 3, nu)
     else:
-        # contact_friction_cone with a CoP polygon and world-aligned point cones: no stock equivalent
+        # contact_force, contact_friction_cone (preset physical: a CoP polygon, world-aligned point cones)
         raise NotImplementedError(f"residual {kind} (preset physical) is not rebuilt")
     return crocoddyl.CostModelResidual(state, make_activation(act, r.nr, rows), r)
 
@@ -336,7 +335,6 @@ def build(model, problem, refs, lwa="exact"):
     for node in problem["nodes"]:
         phase_refs = refs[node["phase"] - 1]
         contacts = crocoddyl.ContactModelMultiple(state, nu)
-        names = []
         for c in node["contacts"]:
             kind, ref, gains = phase_refs[c["frame"]]
             f = model.getFrameId(c["frame"])
@@ -345,13 +343,11 @@ def build(model, problem, refs, lwa="exact"):
             else:
                 cm = crocoddyl.ContactModel3D(state, f, ref.translation.copy(), pin.LOCAL, nu, gains)
             contacts.addContact(c["frame"], cm)
-            names.append((c["frame"], kind))
         costs = crocoddyl.CostModelSum(state, nu)
-        # Contact-force derivatives only where a cost needs them (Crocoddyl's default otherwise).
-        force_costs = any(c["residual"]["kind"].startswith("contact_") for c in node["costs"])
         for cost in node["costs"]:
-            costs.addCost(cost["name"], make_cost(state, nu, cost, names, lwa), cost["weight"])
-        dam = crocoddyl.DifferentialActionModelContactFwdDynamics(state, actuation, contacts, costs, 0.0, force_costs)
+            costs.addCost(cost["name"], make_cost(state, nu, cost, lwa), cost["weight"])
+        # Exact KKT (no damping); no contact-force derivatives (no force cost is rebuilt).
+        dam = crocoddyl.DifferentialActionModelContactFwdDynamics(state, actuation, contacts, costs, 0.0, False)
         iam = crocoddyl.IntegratedActionModelEuler(dam, 0.0 if node["terminal"] else node["dt"])
         if node["terminal"]:
             terminal = iam
@@ -593,7 +589,8 @@ def main():
     ap.add_argument("--max-iter", type=int, help="iteration limit (default: problem.json's)")
     ap.add_argument("--json", type=Path, help="write the figures to this file")
     ap.add_argument("--repeats", type=int, default=20, help="repetitions of each per-node timing (median)")
-    ap.add_argument("--tolerance", type=float, default=1e-8, help="largest relative cost difference accepted")
+    ap.add_argument("--tolerance", type=float, default=1e-8,
+                    help="largest relative difference of the cost and of the first direction's Σ‖Qu‖² accepted")
     ap.add_argument("--gap-tolerance", type=float, default=1e-8,
                     help="largest one-step gap (and force difference relative to the largest force) accepted")
     ap.add_argument("--contact-refs", choices=["derived", "json"], default="derived",
@@ -638,24 +635,36 @@ def main():
     # The cost alone does not see the contact references (no cost of the paper preset depends on them): the
     # one-step gaps and the forces do.
     dyn = max(check["max_one_step_gap"], check["max_force_difference_N"] / max(check["max_force_N"], 1.0))
-    print(f"\ncost of our solution: Crocoddyl {check['cost_crocoddyl']:.15g}, gaitopt {check['cost_gaitopt']:.15g}, "
-          f"relative difference {check['cost_relative_difference']:.2e}")
+    print(f"\ncost of our solution: Crocoddyl {check['cost_crocoddyl']:.15g}, "
+          f"gaitopt {check['cost_gaitopt']:.15g}, relative difference {check['cost_relative_difference']:.2e}")
     print(f"one-step dynamics gaps of our controls (Crocoddyl's step vs our next state): "
           f"{check['max_one_step_gap']:.2e}; full rollout drift {check['rollout_drift']:.2e}")
     print(f"contact forces vs trajectory.csv: {check['max_force_difference_N']:.2e} N (largest force "
           f"{check['max_force_N']:.0f} N); CoM and foot points: {check['max_com_feet_difference_m']:.2e} m")
     cr = check["contact_references"]
-    print(f"contact references ({a.contact_refs}): problem.json's placements are up to {cr['file_vs_derived_m']:.4f} m "
-          f"from the derived ones; derived vs the landing costs' references: {cr['derived_vs_landing_costs_m']:.1e} m")
+    print(f"contact references ({a.contact_refs}): problem.json's placements are up to "
+          f"{cr['file_vs_derived_m']:.4f} m from the derived ones; derived vs the landing costs' references: "
+          f"{cr['derived_vs_landing_costs_m']:.1e} m")
     print("cost by name (Crocoddyl, our solution):")
     for name, v in check["per_cost"].items():
         print(f"  {name:<28} {v:.10g}")
+    settings = problem_json["solver"]["settings"]
+    gx, gu, _, _ = read_trajectory(d / "guess.csv", joints)
+    with open(d / "solver.csv", newline="") as f:
+        row0 = next(csv.DictReader(f))
+    first = first_direction(problem, gx, gu, settings, float(row0["stop"]))
+    check["first_direction"] = first
+    print(f"first search direction from guess.csv: Σ‖Qu‖² Crocoddyl {first['sum_qu2_crocoddyl']:.13g}, "
+          f"gaitopt {first['sum_qu2_gaitopt']:.13g} (solver.csv row 0), relative difference "
+          f"{first['sum_qu2_relative_difference']:.2e}")
+    worst = max(worst, first["sum_qu2_relative_difference"])
     results = {"out_dir": str(d), "subject": problem_json["subject"], "preset": problem_json["preset"],
                "contact_refs": a.contact_refs, "lwa": a.lwa, "threads": a.threads,
                "omp_num_threads": os.environ["OMP_NUM_THREADS"], "python_residuals": len(PYTHON_RESIDUALS),
                "versions": {"crocoddyl": crocoddyl.__version__, "pinocchio": pin.__version__}, "check": check}
     if worst > a.tolerance or dyn > a.gap_tolerance:
-        print(f"\nNOT the same problem: relative cost difference {worst:.2e} (tolerance {a.tolerance:.0e}), "
+        print(f"\nNOT the same problem: relative cost or direction difference {worst:.2e} "
+              f"(tolerance {a.tolerance:.0e}), "
               f"gaps or relative forces {dyn:.2e} (tolerance {a.gap_tolerance:.0e}); not timing.")
         if a.json:
             a.json.write_text(json.dumps(results, indent=2))
@@ -665,17 +674,8 @@ def main():
             a.json.write_text(json.dumps(results, indent=2))
         return 0
 
-    # 2. The first search direction from guess.csv, then the solve with our settings.
-    settings = problem_json["solver"]["settings"]
+    # 2. The solve, with our settings from our guess.
     max_iter = a.max_iter if a.max_iter is not None else settings["max_iter"]
-    gx, gu, _, _ = read_trajectory(d / "guess.csv", joints)
-    with open(d / "solver.csv", newline="") as f:
-        row0 = next(csv.DictReader(f))
-    first = first_direction(problem, gx, gu, settings, float(row0["stop"]))
-    check["first_direction"] = first
-    print(f"first search direction from guess.csv: Σ‖Qu‖² Crocoddyl {first['sum_qu2_crocoddyl']:.13g}, "
-          f"gaitopt {first['sum_qu2_gaitopt']:.13g} (solver.csv row 0), relative difference "
-          f"{first['sum_qu2_relative_difference']:.2e}")
     load_before = load_text()
     solver, croc, log = solve(problem, gx, gu, settings, max_iter, not a.no_profile)
     croc.update(time_phases(problem, solver, a.repeats))

@@ -366,7 +366,7 @@ mod tests {
             ),
             ("condim = 3", "condim = 2", "contact.condim"),
             (
-                "solref = [0.01, 1.0]",
+                "solref = [0.005, 1.0]",
                 "solref = [0.001, 1.0]",
                 "below 2 × timestep",
             ),

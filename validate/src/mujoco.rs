@@ -748,7 +748,11 @@ impl MjModel {
     ///
     /// No other reference to the model's `dof_damping` entries may be in use, and no simulation with this model
     /// may run concurrently (on another thread) while this call writes them.
-    pub unsafe fn set_dof_damping_shared(&self, dof: usize, damping: f64) -> Result<(), MujocoError> {
+    pub unsafe fn set_dof_damping_shared(
+        &self,
+        dof: usize,
+        damping: f64,
+    ) -> Result<(), MujocoError> {
         let nv = self.nv();
         if dof >= nv || !(damping >= 0.0 && damping.is_finite()) {
             return Err(MujocoError::Invalid(format!(

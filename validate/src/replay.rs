@@ -958,6 +958,55 @@ mod tests {
         }
     }
 
+    /// With `implicit_damping` the diagonal velocity gains act as MuJoCo joint damping during the run (which
+    /// MuJoCo integrates implicitly), the law is the explicit one up to the implicit step's `−d·h·a` (0.3 % of
+    /// the gain's own effect here), and the model's damping is restored afterwards.
+    #[test]
+    fn implicit_damping_is_the_same_law_and_is_restored() {
+        let mut plan = crate::defect::tests::free_plan(0.01);
+        let nv = plan.model.nv;
+        let j = 3;
+        let d = 1.0;
+        plan.gains.k[0].fill(0.0);
+        plan.gains.k[0][(j, nv + 6 + j)] = d;
+        // A reference that ends the node 10 rad/s faster (the replay starts on the plan's x0): the gain pushes
+        // the joint with up to about 10 N·m.
+        plan.traj.v[1][6 + j] += 10.0;
+        let mut cfg = ValidationConfig::default();
+        let mut sim = Sim::new(&plan, &MujocoConfig::default()).unwrap();
+        sim.mj.set_contacts_enabled(false);
+        sim.mj.set_limits_enabled(false);
+        let name = &plan.traj.joint_names[j];
+        let dof = sim
+            .mj
+            .joint(sim.mj.id(ObjKind::Joint, name).unwrap())
+            .unwrap()
+            .2;
+        let explicit = replay(&plan, &sim, &Control::ClosedLoop, &cfg, false).unwrap();
+        let open = replay(&plan, &sim, &Control::OpenLoop, &cfg, false).unwrap();
+        cfg.replay.implicit_damping = true;
+        let mut seen = Vec::new();
+        let implicit = replay_observed(&plan, &sim, &Control::ClosedLoop, &cfg, false, &mut |_| {
+            seen.push(sim.mj.dof_damping(dof)?);
+            Ok(())
+        })
+        .unwrap();
+        assert!(
+            !seen.is_empty() && seen.iter().all(|x| (x - d).abs() < 1e-15),
+            "{seen:?}"
+        );
+        assert_eq!(sim.mj.dof_damping(dof).unwrap(), 0.0, "damping restored");
+        let diff = |a: &RunRecord, b: &RunRecord| {
+            configuration::difference(&plan.model, &a.samples[1].q, &b.samples[1].q).amax()
+        };
+        let (effect, gap) = (diff(&open, &explicit), diff(&implicit, &explicit));
+        assert!(effect > 1e-5, "the gain must act: {effect}");
+        assert!(
+            gap < 0.02 * effect,
+            "implicit vs explicit {gap}, the gain's effect {effect}"
+        );
+    }
+
     /// The bilateral constraints of [`Sim::with_rigid_contacts`] hold the active contacts' points on the plan's
     /// placements (MuJoCo's `connect` data layout: anchor in the body, target in the world), and only those: the
     /// same open loop without them lets the sole and the toe move.

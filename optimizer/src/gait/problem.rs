@@ -3,7 +3,8 @@
 //!
 //! # Nodes
 //! Phase `p` of duration `T_p` gets `n_p = ⌈T_p / dt_max⌉` nodes of `dt_p = T_p / n_p` (≤ `dt_max`, 10 ms by
-//! default); semi-implicit Euler. The terminal node is the state at the end of phase 8.
+//! default); semi-implicit Euler. The terminal node is the state at the end of phase 8; its costs are
+//! weighed like a running node's (× the last interval's time step, `terminal_dt`).
 //!
 //! # Contacts
 //! Each phase's contacts (3D heel/toe points, 6D soles) are rigid (KKT), stabilized by Baumgarte gains
@@ -257,7 +258,9 @@ pub struct ProblemConfig {
     /// is not multiplied by a time step (Crocoddyl's convention), so the end of the cycle's posture (10, on the
     /// joint rates too), landing and toe-velocity costs weighed about 100 times their first-half-cycle
     /// counterparts: the plan braked into the last heel strike (4.5 body weights in one node), after a
-    /// near-ballistic phase 7 on an unloaded trailing toe. Unset: on for `physical`, off for `paper`.
+    /// near-ballistic phase 7 on an unloaded trailing toe. With it, the paper's "10 on the last node of each
+    /// half cycle" means the same at both ends. Unset: on (both presets; off, the paper preset converged for 7
+    /// of 9 subjects in 168–1000 iterations, on for 9 of 9 in 33–45).
     pub terminal_dt: Option<bool>,
     /// Whether the drift cost also holds the flat (6D) soles, not only heel and toe points (off: the soles'
     /// Baumgarte terms keep them within millimetres, and the extra stiffness kept 3 of 9 paper solves from
@@ -284,9 +287,10 @@ pub struct ProblemConfig {
     pub velocity_limit: f64,
     /// Narrower ranges (degrees, `[lower, upper]`) than the model's for the joint-limit barrier, by joint
     /// name; each bound is clipped to the model's range. Unset: for `physical` the knees stop at full
-    /// extension (`knee_angle_* ≤ 0°`; the LAAS model allows 20° of hyperextension, the OLI trial never goes
-    /// past −3°, and with the model's range the optimizer locked the stance knee at +18° and vaulted over it
-    /// in phase 7, the toe unloaded to 30 N before a 6.5-body-weight heel strike); none for `paper`.
+    /// extension (`knee_angle_* ≤ 0°`: the LAAS model allows 20° of hyperextension, the OLI trial never goes
+    /// past −3°, and before the terminal node was weighed like the others (`terminal_dt`) the optimizer locked
+    /// the stance knee at +18°; with the other physical defaults s01's plan is the same either way); none for
+    /// `paper`.
     pub joint_range_deg: Option<std::collections::BTreeMap<String, [f64; 2]>>,
     /// Smallest height of the swing toe above the floor in the flexing phase (m; the ground barrier's bound).
     pub clearance: f64,
@@ -406,7 +410,7 @@ impl ProblemConfig {
 
     /// Whether [`ProblemConfig::terminal_dt`] is in effect.
     pub fn terminal_scaled(&self) -> bool {
-        self.terminal_dt.unwrap_or(self.preset == Preset::Physical)
+        self.terminal_dt.unwrap_or(true)
     }
 
     /// Whether the edge barriers of [`ProblemConfig::foot_edges`] are in effect.
@@ -1307,8 +1311,7 @@ pub fn build_gait_problem(
                 // Frame y points to the left: medial is −y on the left foot, +y on the right.
                 let medial = if side == "l" { -hw } else { hw };
                 for (edge, y) in [("medial", medial), ("lateral", -medial)] {
-                    let lb =
-                        DVector::from_vec(vec![f64::NEG_INFINITY, f64::NEG_INFINITY, 0.0]);
+                    let lb = DVector::from_vec(vec![f64::NEG_INFINITY, f64::NEG_INFINITY, 0.0]);
                     c.add(
                         format!("ground_{frame}_{edge}"),
                         Box::new(

@@ -1,0 +1,139 @@
+//! The problem options that the `physical` preset turns on, read back from `problem.json` (a one-iteration
+//! solve writes it): the terminal node weighed like a running node, the edge barriers of a foot standing on
+//! one point, the knees' narrower range; and a bad `joint_range_deg` refused before solving.
+
+mod common;
+
+use common::{assert_clean_failure, gait, repo};
+use serde_json::Value;
+use std::path::Path;
+
+fn problem(preset: &str, out: &Path) -> Value {
+    let o = gait(
+        &[
+            "optimize",
+            "--subject",
+            "models/subjects/s01.toml",
+            "--preset",
+            preset,
+            "--max-iter",
+            "1",
+            "-q",
+            "--out",
+            &out.display().to_string(),
+        ],
+        &repo(),
+    );
+    // One iteration does not converge: a reported status, outputs written.
+    assert!(!o.status.success());
+    serde_json::from_slice(&std::fs::read(out.join("problem.json")).unwrap()).unwrap()
+}
+
+fn cost<'a>(node: &'a Value, name: &str) -> Option<&'a Value> {
+    node["costs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["name"] == name)
+}
+
+fn contacts(node: &Value) -> Vec<String> {
+    node["contacts"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["frame"].as_str().unwrap().to_string())
+        .collect()
+}
+
+#[test]
+fn physical_options_are_in_the_problem_and_paper_keeps_its_costs() {
+    let tmp = tempfile::tempdir().unwrap();
+    for preset in ["physical", "paper"] {
+        let p = problem(preset, &tmp.path().join(preset));
+        let nodes = p["nodes"].as_array().unwrap();
+        let (last, before) = (&nodes[nodes.len() - 1], &nodes[nodes.len() - 2]);
+        // The terminal node's weights are a running node's times the last interval's dt (both presets).
+        let dt = before["dt"].as_f64().unwrap();
+        assert!(dt > 0.0 && dt <= 0.01);
+        let w = |n: &Value, c: &str| cost(n, c).unwrap()["weight"].as_f64().unwrap();
+        assert!(
+            (w(last, "joint_limits") - w(before, "joint_limits") * dt).abs() < 1e-9,
+            "{preset}: terminal joint-limit weight {} vs {} × {dt}",
+            w(last, "joint_limits"),
+            w(before, "joint_limits")
+        );
+        assert!((w(last, "posture") - 10.0 * dt).abs() < 1e-12);
+        // A foot on its toe alone (the right foot in phase 3) gets ground barriers on the toe's medial (+y on
+        // the right foot) and lateral edges in `physical` only.
+        let toe_only = nodes
+            .iter()
+            .find(|n| contacts(n) == ["toe_r"])
+            .expect("a node on toe_r alone");
+        let medial = cost(toe_only, "ground_toe_r_medial");
+        let lateral = cost(toe_only, "ground_toe_r_lateral");
+        if preset == "physical" {
+            let off = |c: Option<&Value>| c.unwrap()["residual"]["offset"][1].as_f64().unwrap();
+            assert_eq!(off(medial), 0.04);
+            assert_eq!(off(lateral), -0.04);
+            assert_eq!(p["config"]["joint_range_deg"]["knee_angle_r"][1], 0.0);
+        } else {
+            assert!(medial.is_none() && lateral.is_none());
+            assert!(
+                p["config"]["joint_range_deg"]
+                    .as_object()
+                    .unwrap()
+                    .is_empty()
+            );
+        }
+        // No edge barrier where the foot stands on its sole.
+        let flat = nodes
+            .iter()
+            .find(|n| contacts(n).iter().any(|c| c == "sole_r"))
+            .unwrap();
+        assert!(cost(flat, "ground_toe_r_medial").is_none());
+    }
+}
+
+#[test]
+fn a_bad_joint_range_is_refused_before_solving() {
+    let tmp = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(repo().join("models/gaits/oli_walk.toml")).unwrap();
+    for (name, table, needles) in [
+        (
+            "unknown.toml",
+            "[problem.joint_range_deg]\nknee_angle_x = [-120.0, 0.0]\n",
+            vec![
+                "unknown.toml",
+                "joint_range_deg.knee_angle_x",
+                "not a joint",
+            ],
+        ),
+        (
+            "reversed.toml",
+            "[problem.joint_range_deg]\nknee_angle_r = [10.0, -10.0]\n",
+            vec![
+                "reversed.toml",
+                "joint_range_deg.knee_angle_r",
+                "lower < upper",
+            ],
+        ),
+    ] {
+        let g = tmp.path().join(name);
+        std::fs::write(&g, format!("{text}\n{table}")).unwrap();
+        let out = tmp.path().join("out");
+        let o = gait(
+            &[
+                "optimize",
+                "--subject",
+                "models/subjects/s01.toml",
+                "--gait",
+                &g.display().to_string(),
+                "--out",
+                &out.display().to_string(),
+            ],
+            &repo(),
+        );
+        assert_clean_failure(&o, &needles);
+    }
+}
