@@ -1,6 +1,6 @@
 //! Dense matrix products without allocation. nalgebra's blocked `gemm` (matrixmultiply) allocates a packing
 //! buffer on every call, which the hot loops (calc_diff, the Riccati sweep) must not do; this kernel works in
-//! place on column-major operands (matrices or column views), with an AVX2/FMA path chosen at run time.
+//! place on column-major operands (matrices or column views), with an AVX2 path chosen at run time.
 
 use nalgebra::{Dim, Matrix, RawStorage, RawStorageMut};
 
@@ -33,20 +33,21 @@ pub fn gemm<R1, C1, S1, R2, C2, S2, R3, C3, S3>(
     let (crs, ccs) = c.strides();
     let (brs, bcs) = b.strides();
     assert!(ars == 1 && crs == 1, "gemm: A and C need unit row stride");
-    if beta == 0.0 {
+    if m == 0 || n == 0 {
+        return;
+    }
+    if beta != 1.0 {
         for j in 0..n {
-            for i in 0..m {
-                c[(i, j)] = 0.0;
-            }
-        }
-    } else if beta != 1.0 {
-        for j in 0..n {
-            for i in 0..m {
-                c[(i, j)] *= beta;
+            // Safety: C has unit row stride, so its column j is m contiguous entries from (0, j).
+            let col = unsafe { std::slice::from_raw_parts_mut(c.data.ptr_mut().add(j * ccs), m) };
+            if beta == 0.0 {
+                col.fill(0.0);
+            } else {
+                col.iter_mut().for_each(|v| *v *= beta);
             }
         }
     }
-    if m == 0 || n == 0 || k == 0 {
+    if k == 0 {
         return;
     }
     // Safety: the pointers and strides come from the matrices themselves, whose extents were checked above;
@@ -57,9 +58,7 @@ pub fn gemm<R1, C1, S1, R2, C2, S2, R3, C3, S3>(
         let cp = c.data.ptr_mut();
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
+            if std::arch::is_x86_feature_detected!("avx2") {
                 return kernel_avx2(m, n, k, alpha, ap, acs, bp, brs, bcs, cp, ccs);
             }
         }
@@ -68,7 +67,7 @@ pub fn gemm<R1, C1, S1, R2, C2, S2, R3, C3, S3>(
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
+#[target_feature(enable = "avx2")]
 unsafe fn kernel_avx2(
     m: usize,
     n: usize,
@@ -82,12 +81,215 @@ unsafe fn kernel_avx2(
     c: *mut f64,
     ldc: usize,
 ) {
-    // The same loop, compiled with AVX2/FMA so the inner axpys vectorize 4-wide.
-    unsafe { kernel(m, n, k, alpha, a, lda, b, brs, bcs, c, ldc) }
+    let g = Operands {
+        m,
+        k,
+        alpha,
+        a,
+        lda,
+        b,
+        brs,
+        bcs,
+        c,
+        ldc,
+    };
+    // The portable kernel's column split (its last n % 4 columns are updated directly, its others through an
+    // accumulator), so that both give bit-identical results.
+    let n_main = n - n % 4;
+    let mut j = 0;
+    unsafe {
+        while j + avx::NC <= n_main {
+            avx::panel::<{ avx::NC }>(&g, j);
+            j += avx::NC;
+        }
+        match n_main - j {
+            1 => avx::panel::<1>(&g, j),
+            2 => avx::panel::<2>(&g, j),
+            3 => avx::panel::<3>(&g, j),
+            4 => avx::panel::<4>(&g, j),
+            5 => avx::panel::<5>(&g, j),
+            _ => {}
+        }
+        for j in n_main..n {
+            avx::direct_column(&g, j);
+        }
+    }
 }
 
-/// Register-blocked: 8 × 4 tiles of C accumulate over all of k in registers (the arrays below vectorize to
-/// eight 4-wide registers with AVX2), then are added to C once; edges fall back to a simple loop.
+/// The raw operands of one product (see [`gemm`]).
+#[cfg(target_arch = "x86_64")]
+struct Operands {
+    m: usize,
+    k: usize,
+    alpha: f64,
+    a: *const f64,
+    lda: usize,
+    b: *const f64,
+    brs: usize,
+    bcs: usize,
+    c: *mut f64,
+    ldc: usize,
+}
+
+/// AVX2 micro-kernels. Every entry of C is computed exactly as in the portable [`kernel`] (separate multiplies
+/// and adds in the same order, no FMA contraction), so the results do not depend on the path taken: the solves
+/// are sensitive enough to rounding that a different one changes their iteration counts.
+#[cfg(target_arch = "x86_64")]
+mod avx {
+    use super::Operands;
+    use std::arch::x86_64::*;
+
+    /// Columns per panel: an 8 × NC tile keeps 2·NC accumulators in the 16 ymm registers.
+    pub(super) const NC: usize = 6;
+
+    /// All-lanes mask, and the mask of the first `r` < 4 lanes.
+    #[inline(always)]
+    unsafe fn row_mask(r: usize) -> __m256i {
+        let r = r as i64;
+        unsafe { _mm256_set_epi64x(-((r > 3) as i64), -((r > 2) as i64), -((r > 1) as i64), -1) }
+    }
+
+    #[inline(always)]
+    unsafe fn load(p: *const f64, mask: __m256i, masked: bool) -> __m256d {
+        unsafe {
+            if masked {
+                _mm256_maskload_pd(p, mask)
+            } else {
+                _mm256_loadu_pd(p)
+            }
+        }
+    }
+
+    #[inline(always)]
+    unsafe fn store(p: *mut f64, v: __m256d, mask: __m256i, masked: bool) {
+        unsafe {
+            if masked {
+                _mm256_maskstore_pd(p, mask, v)
+            } else {
+                _mm256_storeu_pd(p, v)
+            }
+        }
+    }
+
+    /// Columns `j..j + W` of C, all rows: `C += α·(Σ_p A_p B_pj)`, the sum accumulated in registers.
+    #[inline(always)]
+    pub(super) unsafe fn panel<const W: usize>(g: &Operands, j: usize) {
+        unsafe {
+            let mut i = 0;
+            while i + 8 <= g.m {
+                tile8::<W>(g, i, j);
+                i += 8;
+            }
+            if i + 4 <= g.m {
+                tile4::<W>(g, i, j, row_mask(4), false);
+                i += 4;
+            }
+            if i < g.m {
+                tile4::<W>(g, i, j, row_mask(g.m - i), true);
+            }
+        }
+    }
+
+    #[inline(always)]
+    unsafe fn tile8<const W: usize>(g: &Operands, i: usize, j: usize) {
+        unsafe {
+            let mut acc = [[_mm256_setzero_pd(); 2]; W];
+            let mut ap = g.a.add(i);
+            let mut bp = g.b.add(j * g.bcs);
+            for _ in 0..g.k {
+                let a0 = _mm256_loadu_pd(ap);
+                let a1 = _mm256_loadu_pd(ap.add(4));
+                for (cc, acc) in acc.iter_mut().enumerate() {
+                    let bv = _mm256_broadcast_sd(&*bp.add(cc * g.bcs));
+                    acc[0] = _mm256_add_pd(acc[0], _mm256_mul_pd(a0, bv));
+                    acc[1] = _mm256_add_pd(acc[1], _mm256_mul_pd(a1, bv));
+                }
+                ap = ap.add(g.lda);
+                bp = bp.add(g.brs);
+            }
+            let al = _mm256_set1_pd(g.alpha);
+            for (cc, acc) in acc.iter().enumerate() {
+                let cp = g.c.add(i + (j + cc) * g.ldc);
+                let v = _mm256_add_pd(_mm256_loadu_pd(cp), _mm256_mul_pd(al, acc[0]));
+                _mm256_storeu_pd(cp, v);
+                let cp = cp.add(4);
+                let v = _mm256_add_pd(_mm256_loadu_pd(cp), _mm256_mul_pd(al, acc[1]));
+                _mm256_storeu_pd(cp, v);
+            }
+        }
+    }
+
+    /// Four rows, or (`masked`) the rows of `mask`: the last 1–3 rows of C, read and written through it.
+    #[inline(always)]
+    unsafe fn tile4<const W: usize>(g: &Operands, i: usize, j: usize, mask: __m256i, masked: bool) {
+        unsafe {
+            let mut acc = [_mm256_setzero_pd(); W];
+            let mut ap = g.a.add(i);
+            let mut bp = g.b.add(j * g.bcs);
+            for _ in 0..g.k {
+                let a0 = load(ap, mask, masked);
+                for (cc, acc) in acc.iter_mut().enumerate() {
+                    let bv = _mm256_broadcast_sd(&*bp.add(cc * g.bcs));
+                    *acc = _mm256_add_pd(*acc, _mm256_mul_pd(a0, bv));
+                }
+                ap = ap.add(g.lda);
+                bp = bp.add(g.brs);
+            }
+            let al = _mm256_set1_pd(g.alpha);
+            for (cc, acc) in acc.iter().enumerate() {
+                let cp = g.c.add(i + (j + cc) * g.ldc);
+                let v = _mm256_add_pd(load(cp, mask, masked), _mm256_mul_pd(al, *acc));
+                store(cp, v, mask, masked);
+            }
+        }
+    }
+
+    /// Column j of C updated term by term, `C_j += A_p·(α B_pj)` for p in order (C held in registers).
+    #[inline(always)]
+    pub(super) unsafe fn direct_column(g: &Operands, j: usize) {
+        unsafe {
+            let mut i = 0;
+            while i < g.m {
+                let r = (g.m - i).min(4);
+                let masked = r < 4;
+                let mask = row_mask(r);
+                if r == 4 && i + 8 <= g.m {
+                    let cp = g.c.add(i + j * g.ldc);
+                    let mut c0 = _mm256_loadu_pd(cp);
+                    let mut c1 = _mm256_loadu_pd(cp.add(4));
+                    let mut ap = g.a.add(i);
+                    let mut bp = g.b.add(j * g.bcs);
+                    for _ in 0..g.k {
+                        let bj = _mm256_set1_pd(g.alpha * *bp);
+                        c0 = _mm256_add_pd(c0, _mm256_mul_pd(_mm256_loadu_pd(ap), bj));
+                        c1 = _mm256_add_pd(c1, _mm256_mul_pd(_mm256_loadu_pd(ap.add(4)), bj));
+                        ap = ap.add(g.lda);
+                        bp = bp.add(g.brs);
+                    }
+                    _mm256_storeu_pd(cp, c0);
+                    _mm256_storeu_pd(cp.add(4), c1);
+                    i += 8;
+                    continue;
+                }
+                let cp = g.c.add(i + j * g.ldc);
+                let mut c0 = load(cp, mask, masked);
+                let mut ap = g.a.add(i);
+                let mut bp = g.b.add(j * g.bcs);
+                for _ in 0..g.k {
+                    let bj = _mm256_set1_pd(g.alpha * *bp);
+                    c0 = _mm256_add_pd(c0, _mm256_mul_pd(load(ap, mask, masked), bj));
+                    ap = ap.add(g.lda);
+                    bp = bp.add(g.brs);
+                }
+                store(cp, c0, mask, masked);
+                i += r;
+            }
+        }
+    }
+}
+
+/// The portable fallback: 8 × 4 tiles of C accumulate over all of k in registers, then are added to C once;
+/// edges fall back to a simple loop.
 #[inline(always)]
 unsafe fn kernel(
     m: usize,
@@ -167,7 +369,17 @@ mod tests {
 
     #[test]
     fn matches_nalgebra_on_matrices_and_views() {
-        for (m, n, k) in [(1, 1, 1), (5, 7, 3), (84, 84, 84), (36, 84, 84), (13, 6, 9)] {
+        for (m, n, k) in [
+            (1, 1, 1),
+            (5, 7, 3),
+            (84, 84, 84),
+            (36, 84, 84),
+            (13, 6, 9),
+            (3, 11, 2),
+            (42, 120, 42),
+            (7, 5, 84),
+            (86, 13, 0),
+        ] {
             let a = DMatrix::from_fn(m, k, |i, j| ((i * 7 + j * 3) % 11) as f64 - 5.0);
             let b = DMatrix::from_fn(k, n, |i, j| ((i * 5 + j) % 13) as f64 * 0.25);
             let c0 = DMatrix::from_fn(m, n, |i, j| (i + j) as f64);
@@ -181,6 +393,37 @@ mod tests {
                     "{m}x{n}x{k}"
                 );
             }
+        }
+        // The dispatched path (AVX2 where available) and the portable kernel agree to the bit.
+        for (m, n, k) in [
+            (84, 84, 84),
+            (36, 42, 84),
+            (13, 7, 9),
+            (3, 2, 5),
+            (86, 5, 36),
+        ] {
+            let a = DMatrix::from_fn(m, k, |i, j| ((i * 7 + j * 3) as f64 * 0.37).sin());
+            let b = DMatrix::from_fn(k, n, |i, j| ((i * 5 + j) as f64 * 0.11).cos());
+            let mut want = DMatrix::from_fn(m, n, |i, j| (i + j) as f64 * 0.1);
+            let mut got = want.clone();
+            gemm(&mut got, -0.7, &a, &b, 1.0);
+            // Safety: the operands are plain column-major matrices of the stated shapes.
+            unsafe {
+                kernel(
+                    m,
+                    n,
+                    k,
+                    -0.7,
+                    a.as_ptr(),
+                    m,
+                    b.as_ptr(),
+                    1,
+                    k,
+                    want.as_mut_ptr(),
+                    m,
+                );
+            }
+            assert_eq!(want, got, "{m}x{n}x{k}");
         }
         // Column views, a transposed B view (non-unit row stride) and a sub-block of C.
         let big = DMatrix::from_fn(20, 30, |i, j| (i as f64 * 0.3 - j as f64 * 0.1).sin());

@@ -146,18 +146,103 @@ pub fn cholesky_in_place(a: &mut DMatrix<f64>, n: usize) -> bool {
 
 /// Solves `L Lᵀ x = b` in place for the leading block factorized by [`cholesky_in_place`].
 pub fn cholesky_solve_in_place(l: &DMatrix<f64>, n: usize, x: &mut [f64]) {
-    for i in 0..n {
-        let mut s = x[i];
-        for k in 0..i {
-            s -= l[(i, k)] * x[k];
+    let ld = l.nrows();
+    let l = l.as_slice();
+    let x = &mut x[..n];
+    // L y = b by columns: each x[i] still gets its subtractions in the order k = 0, …, i − 1 and then its
+    // division, as in the row form (same rounding), but the inner loop runs down a contiguous column of L.
+    for k in 0..n {
+        let col = &l[k * ld..k * ld + n];
+        let xk = x[k] / col[k];
+        x[k] = xk;
+        for (xi, lik) in x[k + 1..].iter_mut().zip(&col[k + 1..]) {
+            *xi -= lik * xk;
         }
-        x[i] = s / l[(i, i)];
+    }
+    // Lᵀ x = y: row i of Lᵀ is column i of L.
+    for i in (0..n).rev() {
+        let col = &l[i * ld..i * ld + n];
+        let mut s = x[i];
+        for (lki, xk) in col[i + 1..].iter().zip(&x[i + 1..]) {
+            s -= lki * xk;
+        }
+        x[i] = s / col[i];
+    }
+}
+
+/// Solves `L Lᵀ X = B` in place for `m` right-hand sides stored row by row in `x` (n × m, row-major: row i is
+/// `x[i·m..(i + 1)·m]`), with the factor of [`cholesky_in_place`]. Each column gets exactly the operations of
+/// [`cholesky_solve_in_place`], in the same order; the inner loops run along the rows, across the systems.
+pub fn cholesky_solve_rows_in_place(l: &DMatrix<f64>, n: usize, m: usize, x: &mut [f64]) {
+    let ld = l.nrows();
+    let l = l.as_slice();
+    if m == 0 {
+        return;
+    }
+    let x = &mut x[..n * m];
+    for k in 0..n {
+        let col = &l[k * ld..k * ld + n];
+        let (head, tail) = x.split_at_mut((k + 1) * m);
+        let xk = &mut head[k * m..];
+        for v in xk.iter_mut() {
+            *v /= col[k];
+        }
+        for (i, xi) in tail.chunks_exact_mut(m).enumerate() {
+            let lik = col[k + 1 + i];
+            for (a, b) in xi.iter_mut().zip(xk.iter()) {
+                *a -= lik * b;
+            }
+        }
     }
     for i in (0..n).rev() {
-        let mut s = x[i];
-        for k in i + 1..n {
-            s -= l[(k, i)] * x[k];
+        let col = &l[i * ld..i * ld + n];
+        let (head, tail) = x.split_at_mut((i + 1) * m);
+        let xi = &mut head[i * m..];
+        for (r, xk) in tail.chunks_exact(m).enumerate() {
+            let lki = col[i + 1 + r];
+            for (a, b) in xi.iter_mut().zip(xk) {
+                *a -= lki * b;
+            }
         }
-        x[i] = s / l[(i, i)];
+        for v in xi.iter_mut() {
+            *v /= col[i];
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::DVector;
+
+    #[test]
+    fn cholesky_solves_agree_to_the_bit() {
+        let n = 7;
+        let b = DMatrix::from_fn(n, n, |i, j| ((i * 3 + j * 5) as f64 * 0.7).sin());
+        let mut a = &b * b.transpose();
+        for i in 0..n {
+            a[(i, i)] += 1.0;
+        }
+        let a0 = a.clone();
+        // A larger matrix whose leading block is factorized (the Delassus and box-QP use).
+        let mut l = DMatrix::zeros(n + 2, n + 2);
+        l.view_mut((0, 0), (n, n)).copy_from(&a);
+        assert!(cholesky_in_place(&mut l, n));
+        let m = 3;
+        let rhs = DMatrix::from_fn(n, m, |i, j| (i as f64 - 2.0 * j as f64) * 0.3);
+        let mut rows: Vec<f64> = (0..n)
+            .flat_map(|i| (0..m).map(move |j| (i, j)))
+            .map(|(i, j)| rhs[(i, j)])
+            .collect();
+        cholesky_solve_rows_in_place(&l, n, m, &mut rows);
+        for j in 0..m {
+            let mut x: Vec<f64> = rhs.column(j).iter().copied().collect();
+            cholesky_solve_in_place(&l, n, &mut x);
+            for i in 0..n {
+                assert_eq!(x[i], rows[i * m + j]);
+            }
+            let x = DVector::from_vec(x);
+            assert!((&a0 * x - rhs.column(j)).amax() < 1e-12);
+        }
     }
 }

@@ -1,7 +1,9 @@
 //! A box-constrained QP `min ½xᵀHx + qᵀx, lb ≤ x ≤ ub` by projected Newton (Tassa, Mansard, Todorov 2014), the
 //! inner solver of Box-FDDP's control bounds. Preallocated for a fixed dimension; solving allocates nothing.
 
-use crate::algorithms::factorization::{cholesky_in_place, cholesky_solve_in_place};
+use crate::algorithms::factorization::{
+    cholesky_in_place, cholesky_solve_in_place, cholesky_solve_rows_in_place,
+};
 use nalgebra::{DMatrix, DVector};
 
 /// Workspace and result of the box-QP.
@@ -21,6 +23,8 @@ pub struct BoxQp {
     hff: DMatrix<f64>,
     idx: Vec<usize>,
     rhs: Vec<f64>,
+    /// The free block's inverse, row-major (the identity solved for all columns at once).
+    inv_rows: Vec<f64>,
     /// Iteration limit.
     pub max_iter: usize,
     /// Gradient tolerance on the free set.
@@ -41,17 +45,19 @@ impl BoxQp {
             hff: DMatrix::zeros(n, n),
             idx: Vec::with_capacity(n),
             rhs: vec![0.0; n],
+            inv_rows: vec![0.0; n * n],
             max_iter: 100,
             th_grad: 1e-9,
         }
     }
 
     fn objective(h: &DMatrix<f64>, q: &DVector<f64>, x: &DVector<f64>) -> f64 {
+        let n = x.len();
         let mut s = q.dot(x);
-        for j in 0..x.len() {
+        for (j, col) in h.as_slice().chunks_exact(n).enumerate() {
             let mut hx = 0.0;
-            for i in 0..x.len() {
-                hx += h[(i, j)] * x[i];
+            for (hij, xi) in col.iter().zip(x.iter()) {
+                hx += hij * xi;
             }
             s += 0.5 * x[j] * hx;
         }
@@ -153,16 +159,18 @@ impl BoxQp {
         self.g.copy_from(q);
         self.g.gemv(1.0, h, &self.x, 1.0);
         self.set_free(lb, ub);
-        self.hff_inv.fill(0.0);
+        self.hff_inv.as_mut_slice().fill(0.0);
         if ok && self.factor_free(h) {
             let nf = self.idx.len();
-            for b in 0..nf {
-                for a in 0..nf {
-                    self.rhs[a] = if a == b { 1.0 } else { 0.0 };
-                }
-                cholesky_solve_in_place(&self.hff, nf, &mut self.rhs[..nf]);
-                for a in 0..nf {
-                    self.hff_inv[(self.idx[a], self.idx[b])] = self.rhs[a];
+            let x = &mut self.inv_rows[..nf * nf];
+            x.fill(0.0);
+            for a in 0..nf {
+                x[a * nf + a] = 1.0;
+            }
+            cholesky_solve_rows_in_place(&self.hff, nf, nf, x);
+            for (a, row) in x.chunks_exact(nf.max(1)).enumerate() {
+                for (b, v) in row.iter().enumerate() {
+                    self.hff_inv[(self.idx[a], self.idx[b])] = *v;
                 }
             }
             true

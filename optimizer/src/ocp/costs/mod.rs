@@ -301,17 +301,18 @@ impl CostSum {
         u: Option<&DVector<f64>>,
         s: &Shared,
     ) {
-        d.lx.fill(0.0);
-        d.lu.fill(0.0);
-        d.lxx.fill(0.0);
-        d.lxu.fill(0.0);
-        d.luu.fill(0.0);
+        // Slice fills (memset): nalgebra's `fill` walks a strided iterator, a visible cost on these sizes.
+        for m in [&mut d.lxx, &mut d.lxu, &mut d.luu] {
+            m.as_mut_slice().fill(0.0);
+        }
+        d.lx.as_mut_slice().fill(0.0);
+        d.lu.as_mut_slice().fill(0.0);
         for (item, id) in self.items.iter().zip(d.items.iter_mut()) {
             if !Self::counts(item, u) {
                 continue;
             }
-            id.rx.fill(0.0);
-            id.ru.fill(0.0);
+            id.rx.as_mut_slice().fill(0.0);
+            id.ru.as_mut_slice().fill(0.0);
             item.residual
                 .calc_diff(&mut id.rx, &mut id.ru, id.ws.as_mut(), x, u, s);
             item.activation
