@@ -2,7 +2,7 @@
 //! buffer on every call, which the hot loops (calc_diff, the Riccati sweep) must not do; this kernel works in
 //! place on column-major operands (matrices or column views), with an AVX2 path chosen at run time.
 
-use nalgebra::{Dim, Matrix, RawStorage, RawStorageMut};
+use nalgebra::{DMatrix, Dim, Matrix, RawStorage, RawStorageMut};
 
 /// `C = α·A·B + β·C` for column-major `A` (m × k), `B` (k × n) and `C` (m × n); `β = 0` ignores C's content.
 /// A and C must have unit row stride (matrices and column ranges of matrices do); B may have any strides.
@@ -64,6 +64,57 @@ pub fn gemm<R1, C1, S1, R2, C2, S2, R3, C3, S3>(
         }
         kernel(m, n, k, alpha, ap, acs, bp, brs, bcs, cp, ccs)
     }
+}
+
+/// Sets a matrix or a column-major view to zero, column by column with `memset` (nalgebra's `fill` walks a
+/// strided element iterator, a visible cost on the large Jacobians of the hot loops).
+pub fn set_zero<R: Dim, C: Dim, S: RawStorageMut<f64, R, C>>(m: &mut Matrix<f64, R, C, S>) {
+    let (nr, nc) = m.shape();
+    let (rs, cs) = m.strides();
+    if rs != 1 || nr == 0 {
+        m.fill(0.0);
+        return;
+    }
+    for j in 0..nc {
+        // Safety: with unit row stride, column j is nr contiguous entries from (0, j), inside the storage.
+        unsafe { std::slice::from_raw_parts_mut(m.data.ptr_mut().add(j * cs), nr) }.fill(0.0);
+    }
+}
+
+/// `dst = srcᵀ` for plain matrices, in 4 × 4 blocks so that both sides stay in cache lines (nalgebra's
+/// `transpose_to` writes one strided element at a time).
+pub fn transpose(src: &DMatrix<f64>, dst: &mut DMatrix<f64>) {
+    let (m, n) = src.shape();
+    assert!(dst.shape() == (n, m), "transpose: dimension mismatch");
+    let s = src.as_slice();
+    let d = dst.as_mut_slice();
+    let (m4, n4) = (m - m % 4, n - n % 4);
+    for j0 in (0..n4).step_by(4) {
+        for i0 in (0..m4).step_by(4) {
+            // Full block: four contiguous reads of src's columns, four contiguous writes of dst's columns.
+            let mut b = [[0.0; 4]; 4];
+            for (c, col) in b.iter_mut().enumerate() {
+                col.copy_from_slice(&s[i0 + (j0 + c) * m..i0 + (j0 + c) * m + 4]);
+            }
+            for r in 0..4 {
+                let o = j0 + (i0 + r) * n;
+                d[o..o + 4].copy_from_slice(&[b[0][r], b[1][r], b[2][r], b[3][r]]);
+            }
+        }
+    }
+    // Edges: the last m % 4 rows and n % 4 columns of src.
+    for j in 0..n {
+        let rows = if j < n4 { m4..m } else { 0..m };
+        for i in rows {
+            d[j + i * n] = s[i + j * m];
+        }
+    }
+}
+
+/// `dst = src` for plain matrices of equal shape (one `memcpy`).
+pub fn copy(dst: &mut DMatrix<f64>, src: &DMatrix<f64>) {
+    assert!(dst.shape() == src.shape(), "copy: dimension mismatch");
+    dst.as_mut_slice().copy_from_slice(src.as_slice());
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -424,6 +475,13 @@ mod tests {
                 );
             }
             assert_eq!(want, got, "{m}x{n}x{k}");
+        }
+        // The blocked transpose, edges included.
+        for (m, n) in [(84, 84), (84, 36), (7, 13), (3, 2), (0, 5)] {
+            let a = DMatrix::from_fn(m, n, |i, j| (i * 100 + j) as f64);
+            let mut t = DMatrix::zeros(n, m);
+            transpose(&a, &mut t);
+            assert_eq!(t, a.transpose(), "{m}x{n}");
         }
         // Column views, a transposed B view (non-unit row stride) and a sub-block of C.
         let big = DMatrix::from_fn(20, 30, |i, j| (i as f64 * 0.3 - j as f64 * 0.1).sin());

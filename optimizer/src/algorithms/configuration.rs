@@ -179,7 +179,7 @@ pub fn jintegrate_view(
     out: &mut DMatrixViewMut<f64>,
 ) {
     let _ = q;
-    out.fill(0.0);
+    crate::linalg::set_zero(out);
     for j in 1..model.njoints {
         let iv = model.idx_v[j];
         match model.kinds[j] {
@@ -225,7 +225,7 @@ pub fn jdifference_view(
     arg: Argument,
     out: &mut DMatrixViewMut<f64>,
 ) {
-    out.fill(0.0);
+    crate::linalg::set_zero(out);
     for j in 1..model.njoints {
         let iq = model.idx_q[j];
         let iv = model.idx_v[j];

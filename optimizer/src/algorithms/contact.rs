@@ -179,7 +179,7 @@ fn factor_contact_space(
 ) -> Result<(), DynamicsError> {
     let n = model.nv;
     let h = data.ltdl.as_slice();
-    cd.w.fill(0.0);
+    crate::linalg::set_zero(&mut cd.w);
     for (k, c) in contacts.iter().enumerate() {
         let chain = frame_chain(model, c.frame);
         for r in cd.offsets[k]..cd.offsets[k] + c.kind.dim() {

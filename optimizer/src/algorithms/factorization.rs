@@ -78,7 +78,7 @@ pub fn inverse_from_ltdl(
     let n = model.nv;
     let sup = &model.supports_v;
     let h = ltdl.as_slice();
-    work.fill(0.0);
+    crate::linalg::set_zero(work);
     let w = work.as_mut_slice(); // w[i + k n] = L⁻¹(i, k), non-zero only for k an ancestor of i (or i)
     for i in 0..n {
         let si = &sup[i];

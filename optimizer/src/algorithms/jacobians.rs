@@ -88,7 +88,7 @@ pub fn frame_jacobian(
     rf: ReferenceFrame,
     out: &mut Matrix6xX<f64>,
 ) {
-    out.fill(0.0);
+    crate::linalg::set_zero(out);
     let f = &model.frames[frame];
     let o_mf = centered(data, f.parent).compose(&f.placement);
     for &jnt in &model.supports[f.parent] {

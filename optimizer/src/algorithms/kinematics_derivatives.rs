@@ -44,8 +44,8 @@ pub fn frame_velocity_derivatives(
     dv_dq: &mut Matrix6xX<f64>,
     dv_dv: &mut Matrix6xX<f64>,
 ) {
-    dv_dq.fill(0.0);
-    dv_dv.fill(0.0);
+    crate::linalg::set_zero(dv_dq);
+    crate::linalg::set_zero(dv_dv);
     let f = &model.frames[frame];
     let x = centered(data, f.parent).compose(&f.placement);
     for &jj in &model.supports[f.parent] {
@@ -99,9 +99,9 @@ pub fn frame_acceleration_derivatives(
     da_dq: &mut Matrix6xX<f64>,
     da_dv: &mut Matrix6xX<f64>,
 ) {
-    dv_dq.fill(0.0);
-    da_dq.fill(0.0);
-    da_dv.fill(0.0);
+    crate::linalg::set_zero(dv_dq);
+    crate::linalg::set_zero(da_dq);
+    crate::linalg::set_zero(da_dv);
     let f = &model.frames[frame];
     let i = f.parent;
     let x = centered(data, i).compose(&f.placement);

@@ -129,7 +129,7 @@ impl State {
             State::Euclidean { .. } => out.fill_with_identity(),
             State::Multibody { model } => {
                 let (nq, nv) = (model.nq, model.nv);
-                out.fill(0.0);
+                crate::linalg::set_zero(out);
                 jintegrate_view(
                     model,
                     &x.as_slice()[..nq],
@@ -163,7 +163,7 @@ impl State {
             }
             State::Multibody { model } => {
                 let (nq, nv) = (model.nq, model.nv);
-                out.fill(0.0);
+                crate::linalg::set_zero(out);
                 jdifference_view(
                     model,
                     &x0.as_slice()[..nq],

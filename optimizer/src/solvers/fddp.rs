@@ -4,15 +4,40 @@
 use super::boxqp::BoxQp;
 use super::observers::Observer;
 use super::{IterationInfo, Settings, SolveResult, SolverKind, Status, Timings};
+use crate::linalg;
 use crate::ocp::ShootingProblem;
 use nalgebra::{Cholesky, DMatrix, DVector};
 use std::time::Instant;
 
-struct BoxScratch {
+/// The Riccati sweep's temporaries for one control dimension, shared by the nodes that have it: they are dead
+/// once a node's gains and value function are known, so one set stays in cache over the whole sweep instead of
+/// a set per node streaming from memory.
+struct Sweep {
+    fu_t: DMatrix<f64>,
+    fut_vxx: DMatrix<f64>,
+    qxu: DMatrix<f64>,
+    qxu_t: DMatrix<f64>,
+    chol: DMatrix<f64>,
+    boxqp: BoxQp,
     lb: DVector<f64>,
     ub: DVector<f64>,
     warm: DVector<f64>,
-    qxu_t: DMatrix<f64>,
+}
+
+impl Sweep {
+    fn new(nu: usize, ndx: usize) -> Sweep {
+        Sweep {
+            fu_t: DMatrix::zeros(nu, ndx),
+            fut_vxx: DMatrix::zeros(nu, ndx),
+            qxu: DMatrix::zeros(ndx, nu),
+            qxu_t: DMatrix::zeros(nu, ndx),
+            chol: DMatrix::zeros(nu, nu),
+            boxqp: BoxQp::new(nu),
+            lb: DVector::zeros(nu),
+            ub: DVector::zeros(nu),
+            warm: DVector::zeros(nu),
+        }
+    }
 }
 
 /// The solver state: current iterate, trial iterate, gaps, value function and gains of every node.
@@ -51,19 +76,16 @@ pub struct Solver {
     us_try: Vec<DVector<f64>>,
     dx: Vec<DVector<f64>>,
     qx: Vec<DVector<f64>>,
-    qxx: Vec<DMatrix<f64>>,
-    qxu: Vec<DMatrix<f64>>,
+    qxx: DMatrix<f64>,
     fxt_vxx: DMatrix<f64>,
     fx_t: DMatrix<f64>,
     quu_inv: DMatrix<f64>,
-    fu_t: Vec<DMatrix<f64>>,
-    fut_vxx: Vec<DMatrix<f64>>,
     quu_k: Vec<DVector<f64>>,
     tmp_ndx: DVector<f64>,
     xnext: DVector<f64>,
-    chol: Vec<DMatrix<f64>>,
-    boxqp: Vec<BoxQp>,
-    box_scratch: Vec<BoxScratch>,
+    sweeps: Vec<Sweep>,
+    /// Index in `sweeps` of each node's temporaries.
+    sweep_of: Vec<usize>,
     lb: Vec<DVector<f64>>,
     ub: Vec<DVector<f64>>,
     dg: f64,
@@ -79,6 +101,9 @@ impl Solver {
         let (nx, ndx) = (state.nx(), state.ndx());
         let nus: Vec<usize> = problem.running.iter().map(|m| m.nu()).collect();
         let vx = |n| (0..n).map(|_| DVector::zeros(ndx)).collect::<Vec<_>>();
+        let mut distinct_nus = nus.clone();
+        distinct_nus.sort_unstable();
+        distinct_nus.dedup();
         let xs: Vec<DVector<f64>> = (0..=t).map(|_| problem.x0.clone()).collect();
         Solver {
             kind,
@@ -100,29 +125,20 @@ impl Solver {
             us_try: nus.iter().map(|&n| DVector::zeros(n)).collect(),
             dx: vx(t + 1),
             qx: vx(t),
-            qxx: (0..t).map(|_| DMatrix::zeros(ndx, ndx)).collect(),
-            qxu: nus.iter().map(|&n| DMatrix::zeros(ndx, n)).collect(),
+            qxx: DMatrix::zeros(ndx, ndx),
             fxt_vxx: DMatrix::zeros(ndx, ndx),
             fx_t: DMatrix::zeros(ndx, ndx),
             quu_inv: DMatrix::zeros(
                 nus.iter().copied().max().unwrap_or(0),
                 nus.iter().copied().max().unwrap_or(0),
             ),
-            fu_t: nus.iter().map(|&n| DMatrix::zeros(n, ndx)).collect(),
-            fut_vxx: nus.iter().map(|&n| DMatrix::zeros(n, ndx)).collect(),
             quu_k: nus.iter().map(|&n| DVector::zeros(n)).collect(),
             tmp_ndx: DVector::zeros(ndx),
             xnext: DVector::zeros(nx),
-            chol: nus.iter().map(|&n| DMatrix::zeros(n, n)).collect(),
-            boxqp: nus.iter().map(|&n| BoxQp::new(n)).collect(),
-            box_scratch: nus
+            sweeps: distinct_nus.iter().map(|&n| Sweep::new(n, ndx)).collect(),
+            sweep_of: nus
                 .iter()
-                .map(|&n| BoxScratch {
-                    lb: DVector::zeros(n),
-                    ub: DVector::zeros(n),
-                    warm: DVector::zeros(n),
-                    qxu_t: DMatrix::zeros(n, ndx),
-                })
+                .map(|n| distinct_nus.iter().position(|m| m == n).unwrap_or(0))
                 .collect(),
             lb: problem
                 .running
@@ -190,7 +206,7 @@ impl Solver {
     fn backward_pass(&mut self, p: &ShootingProblem) -> bool {
         let t_end = p.horizon();
         let td = &p.terminal_data;
-        self.vxx[t_end].copy_from(&td.lxx);
+        linalg::copy(&mut self.vxx[t_end], &td.lxx);
         self.vx[t_end].copy_from(&td.lx);
         for i in 0..self.vxx[t_end].nrows() {
             self.vxx[t_end][(i, i)] += self.preg;
@@ -204,20 +220,21 @@ impl Solver {
             let (vx_next, vxx_next) = (&self.vx[t + 1], &self.vxx[t + 1]);
             // Q-function expansion.
             // Transpose first: nalgebra's blocked kernel only serves plain products.
-            d.fx.transpose_to(&mut self.fx_t);
-            crate::linalg::gemm(&mut self.fxt_vxx, 1.0, &self.fx_t, vxx_next, 0.0);
-            self.qxx[t].copy_from(&d.lxx);
-            crate::linalg::gemm(&mut self.qxx[t], 1.0, &self.fxt_vxx, &d.fx, 1.0);
+            linalg::transpose(&d.fx, &mut self.fx_t);
+            linalg::gemm(&mut self.fxt_vxx, 1.0, &self.fx_t, vxx_next, 0.0);
+            linalg::copy(&mut self.qxx, &d.lxx);
+            linalg::gemm(&mut self.qxx, 1.0, &self.fxt_vxx, &d.fx, 1.0);
             self.qx[t].copy_from(&d.lx);
             self.qx[t].gemv_tr(1.0, &d.fx, vx_next, 1.0);
             let nu = d.fu.ncols();
             if nu > 0 {
-                d.fu.transpose_to(&mut self.fu_t[t]);
-                crate::linalg::gemm(&mut self.fut_vxx[t], 1.0, &self.fu_t[t], vxx_next, 0.0);
-                self.quu[t].copy_from(&d.luu);
-                crate::linalg::gemm(&mut self.quu[t], 1.0, &self.fut_vxx[t], &d.fu, 1.0);
-                self.qxu[t].copy_from(&d.lxu);
-                crate::linalg::gemm(&mut self.qxu[t], 1.0, &self.fxt_vxx, &d.fu, 1.0);
+                let sw = &mut self.sweeps[self.sweep_of[t]];
+                linalg::transpose(&d.fu, &mut sw.fu_t);
+                linalg::gemm(&mut sw.fut_vxx, 1.0, &sw.fu_t, vxx_next, 0.0);
+                linalg::copy(&mut self.quu[t], &d.luu);
+                linalg::gemm(&mut self.quu[t], 1.0, &sw.fut_vxx, &d.fu, 1.0);
+                linalg::copy(&mut sw.qxu, &d.lxu);
+                linalg::gemm(&mut sw.qxu, 1.0, &self.fxt_vxx, &d.fu, 1.0);
                 self.qu[t].copy_from(&d.lu);
                 self.qu[t].gemv_tr(1.0, &d.fu, vx_next, 1.0);
                 for i in 0..nu {
@@ -229,11 +246,12 @@ impl Solver {
                 // V = Q − ½ kᵀ... : Vx = Qx − Kᵀ Qu, Vxx = Qxx − Qxu K.
                 self.vx[t].copy_from(&self.qx[t]);
                 self.vx[t].gemv_tr(-1.0, &self.gains[t], &self.qu[t], 1.0);
-                self.vxx[t].copy_from(&self.qxx[t]);
-                crate::linalg::gemm(&mut self.vxx[t], -1.0, &self.qxu[t], &self.gains[t], 1.0);
+                linalg::copy(&mut self.vxx[t], &self.qxx);
+                let sw = &self.sweeps[self.sweep_of[t]];
+                linalg::gemm(&mut self.vxx[t], -1.0, &sw.qxu, &self.gains[t], 1.0);
             } else {
                 self.vx[t].copy_from(&self.qx[t]);
-                self.vxx[t].copy_from(&self.qxx[t]);
+                linalg::copy(&mut self.vxx[t], &self.qxx);
             }
             // Symmetrize and regularize.
             let n = self.vxx[t].nrows();
@@ -264,45 +282,40 @@ impl Solver {
         if self.kind == SolverKind::BoxFddp && self.is_feasible {
             return self.compute_box_gains(t);
         }
-        self.chol[t].copy_from(&self.quu[t]);
-        let m = std::mem::replace(&mut self.chol[t], DMatrix::zeros(0, 0));
+        let sw = &mut self.sweeps[self.sweep_of[t]];
+        linalg::copy(&mut sw.chol, &self.quu[t]);
+        let m = std::mem::replace(&mut sw.chol, DMatrix::zeros(0, 0));
         let Some(c) = Cholesky::new(m) else {
-            self.chol[t] = self.quu[t].clone();
+            sw.chol = self.quu[t].clone();
             return false;
         };
         // Quu⁻¹ (nu triangular solves), then k and K by products: cheaper than ndx + 1 solves.
         self.quu_inv.fill_with_identity();
         c.solve_mut(&mut self.quu_inv);
         self.k[t].gemv(1.0, &self.quu_inv, &self.qu[t], 0.0);
-        self.qxu[t].transpose_to(&mut self.box_scratch[t].qxu_t);
-        crate::linalg::gemm(
-            &mut self.gains[t],
-            1.0,
-            &self.quu_inv,
-            &self.box_scratch[t].qxu_t,
-            0.0,
-        );
-        self.chol[t] = c.unpack();
+        linalg::transpose(&sw.qxu, &mut sw.qxu_t);
+        linalg::gemm(&mut self.gains[t], 1.0, &self.quu_inv, &sw.qxu_t, 0.0);
+        sw.chol = c.unpack();
         true
     }
 
     fn compute_box_gains(&mut self, t: usize) -> bool {
         let nu = self.us[t].len();
         // Bounds on the step δu = −k: lb − u ≤ δu ≤ ub − u; warm start from the previous step.
-        let sc = &mut self.box_scratch[t];
+        let sc = &mut self.sweeps[self.sweep_of[t]];
         for i in 0..nu {
             sc.lb[i] = self.lb[t][i] - self.us[t][i];
             sc.ub[i] = self.ub[t][i] - self.us[t][i];
             sc.warm[i] = -self.k[t][i].clamp(-sc.ub[i], -sc.lb[i]);
         }
-        let qp = &mut self.boxqp[t];
+        let qp = &mut sc.boxqp;
         if !qp.solve(&self.quu[t], &self.qu[t], &sc.lb, &sc.ub, &sc.warm) {
             return false;
         }
         self.k[t].copy_from(&qp.x);
         self.k[t].neg_mut();
-        self.qxu[t].transpose_to(&mut sc.qxu_t);
-        crate::linalg::gemm(&mut self.gains[t], 1.0, &qp.hff_inv, &sc.qxu_t, 0.0);
+        linalg::transpose(&sc.qxu, &mut sc.qxu_t);
+        linalg::gemm(&mut self.gains[t], 1.0, &qp.hff_inv, &sc.qxu_t, 0.0);
         // Clamped directions do not count in the stopping criterion.
         for i in 0..nu {
             if !qp.free[i] {

@@ -64,7 +64,8 @@ pub trait Residual: Send + Sync {
         u: Option<&DVector<f64>>,
         s: &Shared,
     );
-    /// `Rx` (nr × ndx) and `Ru` (nr × nu), at the point of the last `calc`. Both are zeroed before the call.
+    /// `Rx` (nr × ndx) and `Ru` (nr × nu), at the point of the last `calc`. Both are zeroed before the call (`Ru`
+    /// only for residuals that [depend on u](Self::depends_on_u); the others must leave it alone).
     fn calc_diff(
         &self,
         rx: &mut DMatrix<f64>,
@@ -312,7 +313,10 @@ impl CostSum {
                 continue;
             }
             id.rx.as_mut_slice().fill(0.0);
-            id.ru.as_mut_slice().fill(0.0);
+            // Only read for residuals of u: the others' Ru stays zero.
+            if item.residual.depends_on_u() {
+                id.ru.as_mut_slice().fill(0.0);
+            }
             item.residual
                 .calc_diff(&mut id.rx, &mut id.ru, id.ws.as_mut(), x, u, s);
             item.activation

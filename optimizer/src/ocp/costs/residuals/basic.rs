@@ -14,20 +14,9 @@ pub struct ResidualState {
     pub reference: DVector<f64>,
 }
 
-struct StateWs {
-    j: DMatrix<f64>,
-}
-
 impl Residual for ResidualState {
     fn nr(&self) -> usize {
         self.state.ndx()
-    }
-
-    fn create_workspace(&self) -> Box<dyn Any + Send + Sync> {
-        let n = self.state.ndx();
-        Box::new(StateWs {
-            j: DMatrix::zeros(n, n),
-        })
     }
 
     fn calc(
@@ -45,17 +34,12 @@ impl Residual for ResidualState {
         &self,
         rx: &mut DMatrix<f64>,
         _ru: &mut DMatrix<f64>,
-        ws: &mut dyn Any,
+        _ws: &mut dyn Any,
         x: &DVector<f64>,
         _u: Option<&DVector<f64>>,
         _s: &Shared,
     ) {
-        let ws = ws
-            .downcast_mut::<StateWs>()
-            .expect("workspace of ResidualState");
-        self.state
-            .jdiff(&self.reference, x, Argument::Second, &mut ws.j);
-        rx.copy_from(&ws.j);
+        self.state.jdiff(&self.reference, x, Argument::Second, rx);
     }
 
     fn accumulate_gauss_newton(
