@@ -81,6 +81,59 @@ pub fn set_zero<R: Dim, C: Dim, S: RawStorageMut<f64, R, C>>(m: &mut Matrix<f64,
     }
 }
 
+/// [`gemm`] for a square block-diagonal `A` given by its diagonal blocks `(first index, size)` (the tangent
+/// Jacobians of `integrate` and `difference`, one block per joint): each block's rows only meet their own columns
+/// of A, so its exact zeros are skipped. Every entry of C gets exactly the operations [`gemm`] would apply (which
+/// only adds exact zero products to its sums), so the results are bit-identical to the dense product's.
+pub fn gemm_block_diagonal<S1, S3>(
+    c: &mut Matrix<f64, nalgebra::Dyn, nalgebra::Dyn, S1>,
+    alpha: f64,
+    a: &DMatrix<f64>,
+    blocks: impl Iterator<Item = (usize, usize)>,
+    b: &Matrix<f64, nalgebra::Dyn, nalgebra::Dyn, S3>,
+    beta: f64,
+) where
+    S1: RawStorageMut<f64, nalgebra::Dyn, nalgebra::Dyn>,
+    S3: RawStorage<f64, nalgebra::Dyn, nalgebra::Dyn>,
+{
+    let n = c.ncols();
+    assert!(
+        a.is_square() && a.nrows() == c.nrows() && b.nrows() == a.nrows() && b.ncols() == n,
+        "gemm_block_diagonal: dimension mismatch"
+    );
+    // gemm's column split: the last n % 4 columns are updated directly, the others through an accumulator.
+    let n_main = n - n % 4;
+    for (i0, len) in blocks {
+        if len == 1 {
+            let aii = a[(i0, i0)];
+            for j in 0..n {
+                let x = c[(i0, j)];
+                let x = if beta == 0.0 {
+                    0.0
+                } else if beta != 1.0 {
+                    x * beta
+                } else {
+                    x
+                };
+                let bij = b[(i0, j)];
+                c[(i0, j)] = if j < n_main {
+                    x + alpha * (0.0 + aii * bij)
+                } else {
+                    x + aii * (alpha * bij)
+                };
+            }
+        } else {
+            gemm(
+                &mut c.view_mut((i0, 0), (len, n)),
+                alpha,
+                &a.view((i0, i0), (len, len)),
+                &b.view((i0, 0), (len, n)),
+                beta,
+            );
+        }
+    }
+}
+
 /// `dst = srcᵀ` for plain matrices, in 4 × 4 blocks so that both sides stay in cache lines (nalgebra's
 /// `transpose_to` writes one strided element at a time).
 pub fn transpose(src: &DMatrix<f64>, dst: &mut DMatrix<f64>) {
@@ -475,6 +528,26 @@ mod tests {
                 );
             }
             assert_eq!(want, got, "{m}x{n}x{k}");
+        }
+        // The block-diagonal product, against the dense one (both C-update paths: 42 = 40 + 2 columns).
+        let blocks = [(0, 6), (6, 1), (7, 1), (8, 3), (11, 1)];
+        let mut a = DMatrix::zeros(12, 12);
+        for &(i0, len) in &blocks {
+            for r in i0..i0 + len {
+                for c in i0..i0 + len {
+                    a[(r, c)] =
+                        ((r * 13 + c * 7) as f64 * 0.29).sin() + if r == c { 1.0 } else { 0.0 };
+                }
+            }
+        }
+        let b = DMatrix::from_fn(12, 42, |i, j| ((i * 3 + j * 11) as f64 * 0.17).cos());
+        for (alpha, beta) in [(1.0, 0.0), (0.0001, 1.0), (-0.3, 0.5)] {
+            let c0 = DMatrix::from_fn(12, 42, |i, j| (i as f64 - j as f64) * 0.01);
+            let mut want = c0.clone();
+            gemm(&mut want, alpha, &a, &b, beta);
+            let mut got = c0.clone();
+            gemm_block_diagonal(&mut got, alpha, &a, blocks.iter().copied(), &b, beta);
+            assert_eq!(want, got, "alpha {alpha}, beta {beta}");
         }
         // The blocked transpose, edges included.
         for (m, n) in [(84, 84), (84, 36), (7, 13), (3, 2), (0, 5)] {

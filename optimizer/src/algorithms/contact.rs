@@ -245,7 +245,8 @@ pub fn contact_dynamics(
         let gl = data.o_mi[i].rotation.transpose() * g.linear;
         data.a[i] = data.a_gf[i] + Motion::new(gl, nalgebra::Vector3::zeros());
     }
-    crba(model, data, q);
+    // The RNEA above left the placements at q.
+    super::crba::crba_at_placements(model, data);
     if !factorize(model, data) {
         return Err(DynamicsError::MassMatrixNotPositiveDefinite);
     }

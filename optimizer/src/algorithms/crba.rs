@@ -8,6 +8,15 @@ use nalgebra::{DVector, Vector6};
 /// `M(q)` in `data.m` (both triangles). Also fills `data.o_mi` and `data.j`.
 pub fn crba<'a>(model: &Model, data: &'a mut Data, q: &DVector<f64>) -> &'a nalgebra::DMatrix<f64> {
     super::forward_kinematics(model, data, q);
+    crba_at_placements(model, data)
+}
+
+/// [`crba`] at the joint placements already in `data.o_mi` (e.g. from an RNEA at the same q, which computes
+/// them exactly as [`forward_kinematics`](super::forward_kinematics) would).
+pub(crate) fn crba_at_placements<'a>(
+    model: &Model,
+    data: &'a mut Data,
+) -> &'a nalgebra::DMatrix<f64> {
     fill_joint_jacobians(model, data);
     // Composite inertias in the world frame, accumulated leaf to root.
     for i in 1..model.njoints {

@@ -331,47 +331,76 @@ impl ActionModel for IntegratedActionModel {
         jintegrate_view(m, q, dxq, Argument::Second, &mut ws.jq_second.as_view_mut());
         let (fa, fu_a) = (&ws.d.fx, &ws.d.fu);
         let dt2 = dt * dt;
+        // Bq = ∂(q ⊕ δ)/∂δ is block diagonal by joint: its products skip the exact zeros.
+        let joints = || (1..m.njoints).map(|j| (m.idx_v[j], m.kinds[j].nv()));
         // Rows of q⁺: Aq + Bq·∂a/∂q·dt², Bq·(I + ∂a/∂v·dt)·dt.
         {
             let mut b = data.fx.view_mut((0, 0), (nv, nv));
             b.copy_from(&ws.jq_first);
-            crate::linalg::gemm(&mut b, dt2, &ws.jq_second, &fa.columns(0, nv), 1.0);
+            crate::linalg::gemm_block_diagonal(
+                &mut b,
+                dt2,
+                &ws.jq_second,
+                joints(),
+                &fa.columns(0, nv),
+                1.0,
+            );
         }
         {
             let mut b = data.fx.view_mut((0, nv), (nv, nv));
             b.copy_from(&ws.jq_second);
             b *= dt;
-            crate::linalg::gemm(&mut b, dt2, &ws.jq_second, &fa.columns(nv, nv), 1.0);
+            crate::linalg::gemm_block_diagonal(
+                &mut b,
+                dt2,
+                &ws.jq_second,
+                joints(),
+                &fa.columns(nv, nv),
+                1.0,
+            );
         }
         // Rows of v⁺: ∂a/∂q·dt, I + ∂a/∂v·dt.
-        for j in 0..2 * nv {
-            for i in 0..nv {
-                data.fx[(nv + i, j)] = fa[(i, j)] * dt + if j == nv + i { 1.0 } else { 0.0 };
+        let ndx = 2 * nv;
+        let (fx, fa_s) = (data.fx.as_mut_slice(), fa.as_slice());
+        for j in 0..ndx {
+            let (dst, src) = (
+                &mut fx[j * ndx + nv..(j + 1) * ndx],
+                &fa_s[j * nv..(j + 1) * nv],
+            );
+            for (i, (d, a)) in dst.iter_mut().zip(src).enumerate() {
+                *d = a * dt + if j == nv + i { 1.0 } else { 0.0 };
             }
         }
         let nu = self.nu();
-        crate::linalg::gemm(
+        crate::linalg::gemm_block_diagonal(
             &mut data.fu.view_mut((0, 0), (nv, nu)),
             dt2,
             &ws.jq_second,
+            joints(),
             fu_a,
             0.0,
         );
+        let (fu, fu_s) = (data.fu.as_mut_slice(), fu_a.as_slice());
         for j in 0..nu {
-            for i in 0..nv {
-                data.fu[(nv + i, j)] = fu_a[(i, j)] * dt;
+            let (dst, src) = (
+                &mut fu[j * ndx + nv..(j + 1) * ndx],
+                &fu_s[j * nv..(j + 1) * nv],
+            );
+            for (d, a) in dst.iter_mut().zip(src) {
+                *d = a * dt;
             }
         }
-        data.lx.copy_from(&c.lx);
-        data.lx *= dt;
-        data.lu.copy_from(&c.lu);
-        data.lu *= dt;
-        data.lxx.copy_from(&c.lxx);
-        data.lxx *= dt;
-        data.lxu.copy_from(&c.lxu);
-        data.lxu *= dt;
-        data.luu.copy_from(&c.luu);
-        data.luu *= dt;
+        // The cost derivatives times dt, in one pass each.
+        let scaled = |dst: &mut [f64], src: &[f64]| {
+            for (d, s) in dst.iter_mut().zip(src) {
+                *d = s * dt;
+            }
+        };
+        scaled(data.lx.as_mut_slice(), c.lx.as_slice());
+        scaled(data.lu.as_mut_slice(), c.lu.as_slice());
+        scaled(data.lxx.as_mut_slice(), c.lxx.as_slice());
+        scaled(data.lxu.as_mut_slice(), c.lxu.as_slice());
+        scaled(data.luu.as_mut_slice(), c.luu.as_slice());
     }
 
     fn control_bounds(&self) -> Option<(&DVector<f64>, &DVector<f64>)> {

@@ -51,6 +51,12 @@ pub trait Residual: Send + Sync {
     fn depends_on_u(&self) -> bool {
         false
     }
+    /// True if every `calc_diff` writes the same entries of `Rx` and `Ru` and never touches the others, so that
+    /// the zeros they were created with stand and the sum can skip zeroing them before each call (default:
+    /// false).
+    fn keeps_jacobian_pattern(&self) -> bool {
+        false
+    }
     /// A workspace for this residual (default: none).
     fn create_workspace(&self) -> Box<dyn Any + Send + Sync> {
         Box::new(())
@@ -312,10 +318,12 @@ impl CostSum {
             if !Self::counts(item, u) {
                 continue;
             }
-            id.rx.as_mut_slice().fill(0.0);
-            // Only read for residuals of u: the others' Ru stays zero.
-            if item.residual.depends_on_u() {
-                id.ru.as_mut_slice().fill(0.0);
+            if !item.residual.keeps_jacobian_pattern() {
+                id.rx.as_mut_slice().fill(0.0);
+                // Only read for residuals of u: the others' Ru stays zero.
+                if item.residual.depends_on_u() {
+                    id.ru.as_mut_slice().fill(0.0);
+                }
             }
             item.residual
                 .calc_diff(&mut id.rx, &mut id.ru, id.ws.as_mut(), x, u, s);

@@ -19,6 +19,11 @@ impl Residual for ResidualState {
         self.state.ndx()
     }
 
+    fn keeps_jacobian_pattern(&self) -> bool {
+        // `jdiff` overwrites all of Rx; Ru is never touched.
+        true
+    }
+
     fn calc(
         &self,
         r: &mut DVector<f64>,
@@ -108,6 +113,11 @@ impl Residual for ResidualControl {
     }
 
     fn depends_on_u(&self) -> bool {
+        true
+    }
+
+    fn keeps_jacobian_pattern(&self) -> bool {
+        // Ru is overwritten with the identity; Rx is never touched.
         true
     }
 
