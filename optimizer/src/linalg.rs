@@ -164,6 +164,23 @@ pub fn transpose(src: &DMatrix<f64>, dst: &mut DMatrix<f64>) {
     }
 }
 
+/// Asks the cache hierarchy for `data` ahead of its use (a hint: no effect on results). The Riccati sweep reads
+/// each node's derivatives once per iteration, too far apart for the hardware prefetchers to see coming.
+#[inline]
+pub fn prefetch(data: &[f64]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T1, _mm_prefetch};
+        // One request per 64-byte line.
+        for line in data.chunks(8) {
+            // Safety: a prefetch never faults, and the pointer is inside `data`.
+            unsafe { _mm_prefetch::<_MM_HINT_T1>(line.as_ptr().cast()) };
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = data;
+}
+
 /// `dst = src` for plain matrices of equal shape (one `memcpy`).
 pub fn copy(dst: &mut DMatrix<f64>, src: &DMatrix<f64>) {
     assert!(dst.shape() == src.shape(), "copy: dimension mismatch");

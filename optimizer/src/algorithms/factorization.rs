@@ -123,22 +123,29 @@ pub fn cholesky_in_place(a: &mut DMatrix<f64>, n: usize) -> bool {
     // A pivot this small relative to the largest diagonal entry means rank deficiency, whatever its rounding sign.
     let scale = (0..n).fold(0.0f64, |m, i| m.max(a[(i, i)].abs()));
     let tiny = 1e-13 * scale;
+    let ld = a.nrows();
+    let a = a.as_mut_slice();
     for j in 0..n {
-        let mut d = a[(j, j)];
+        // Column j (from the diagonal down) minus the products with the factor's columns k < j, k ascending:
+        // each entry gets its subtractions in the order of the row form `s -= L(i, k)·L(j, k)`, but the inner
+        // loop runs down contiguous columns.
+        let (done, rest) = a.split_at_mut(j * ld);
+        let col = &mut rest[j..n];
         for k in 0..j {
-            d -= a[(j, k)] * a[(j, k)];
+            let lk = &done[k * ld + j..k * ld + n];
+            let f = lk[0];
+            for (c, l) in col.iter_mut().zip(lk) {
+                *c -= l * f;
+            }
         }
+        let d = col[0];
         if !(d > tiny) {
             return false;
         }
         let d = d.sqrt();
-        a[(j, j)] = d;
-        for i in j + 1..n {
-            let mut s = a[(i, j)];
-            for k in 0..j {
-                s -= a[(i, k)] * a[(j, k)];
-            }
-            a[(i, j)] = s / d;
+        col[0] = d;
+        for c in col[1..].iter_mut() {
+            *c /= d;
         }
     }
     true
@@ -214,6 +221,34 @@ pub fn cholesky_solve_rows_in_place(l: &DMatrix<f64>, n: usize, m: usize, x: &mu
 mod tests {
     use super::*;
     use nalgebra::DVector;
+
+    #[test]
+    fn column_cholesky_matches_the_row_form_to_the_bit() {
+        let n = 9;
+        let b = DMatrix::from_fn(n, n, |i, j| ((i * 5 + j * 3) as f64 * 0.41).sin());
+        let mut a = &b * b.transpose();
+        for i in 0..n {
+            a[(i, i)] += 0.5;
+        }
+        let mut want = a.clone();
+        for j in 0..n {
+            let mut d = want[(j, j)];
+            for k in 0..j {
+                d -= want[(j, k)] * want[(j, k)];
+            }
+            let d = d.sqrt();
+            want[(j, j)] = d;
+            for i in j + 1..n {
+                let mut s = want[(i, j)];
+                for k in 0..j {
+                    s -= want[(i, k)] * want[(j, k)];
+                }
+                want[(i, j)] = s / d;
+            }
+        }
+        assert!(cholesky_in_place(&mut a, n));
+        assert_eq!(a, want);
+    }
 
     #[test]
     fn cholesky_solves_agree_to_the_bit() {

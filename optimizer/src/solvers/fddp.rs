@@ -217,6 +217,12 @@ impl Solver {
         }
         for t in (0..t_end).rev() {
             let d = &p.running_data[t];
+            if t > 0 {
+                let e = &p.running_data[t - 1];
+                for m in [&e.fx, &e.fu, &e.lxx, &e.lxu, &e.luu] {
+                    linalg::prefetch(m.as_slice());
+                }
+            }
             let (vx_next, vxx_next) = (&self.vx[t + 1], &self.vxx[t + 1]);
             // Q-function expansion.
             // Transpose first: nalgebra's blocked kernel only serves plain products.
