@@ -66,10 +66,17 @@ impl BoxQp {
 
     /// Factorizes the free block of H (over `self.idx`); false if it is not positive definite.
     fn factor_free(&mut self, h: &DMatrix<f64>) -> bool {
-        let nf = self.idx.len();
-        for (a, &i) in self.idx.iter().enumerate() {
+        let (n, nf) = (h.nrows(), self.idx.len());
+        let (src, dst) = (h.as_slice(), self.hff.as_mut_slice());
+        if nf == n {
+            // All free (the common case): the block is H itself.
+            dst.copy_from_slice(src);
+        } else {
             for (b, &j) in self.idx.iter().enumerate() {
-                self.hff[(a, b)] = h[(i, j)];
+                let (col, out) = (&src[j * n..(j + 1) * n], &mut dst[b * n..b * n + nf]);
+                for (o, &i) in out.iter_mut().zip(&self.idx) {
+                    *o = col[i];
+                }
             }
         }
         cholesky_in_place(&mut self.hff, nf)
@@ -103,6 +110,8 @@ impl BoxQp {
         }
         self.iterations = 0;
         let mut ok = true;
+        // The objective at the current x, once known (the accepted trial's value).
+        let mut f_x = None;
         for it in 0..self.max_iter {
             self.iterations = it + 1;
             self.g.copy_from(q);
@@ -132,7 +141,7 @@ impl BoxQp {
                 self.dx[i] = self.rhs[a];
             }
             // Projected Armijo line search.
-            let f0 = Self::objective(h, q, &self.x);
+            let f0 = f_x.unwrap_or_else(|| Self::objective(h, q, &self.x));
             let mut step = 1.0;
             let mut accepted = false;
             while step > 1e-10 {
@@ -146,6 +155,7 @@ impl BoxQp {
                 }
                 if f1 <= f0 + 0.1 * lin {
                     accepted = true;
+                    f_x = Some(f1);
                     break;
                 }
                 step *= 0.5;
