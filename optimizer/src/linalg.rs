@@ -1,8 +1,8 @@
 //! Dense matrix products without allocation. nalgebra's blocked `gemm` (matrixmultiply) allocates a packing
 //! buffer on every call, which the hot loops (calc_diff, the Riccati sweep) must not do; this kernel works in
-//! place on column-major operands (matrices or column views), with an AVX2/FMA path chosen at run time.
+//! place on column-major operands (matrices or column views), with an AVX2 path chosen at run time.
 
-use nalgebra::{Dim, Matrix, RawStorage, RawStorageMut};
+use nalgebra::{DMatrix, Dim, Matrix, RawStorage, RawStorageMut};
 
 /// `C = α·A·B + β·C` for column-major `A` (m × k), `B` (k × n) and `C` (m × n); `β = 0` ignores C's content.
 /// A and C must have unit row stride (matrices and column ranges of matrices do); B may have any strides.
@@ -33,20 +33,21 @@ pub fn gemm<R1, C1, S1, R2, C2, S2, R3, C3, S3>(
     let (crs, ccs) = c.strides();
     let (brs, bcs) = b.strides();
     assert!(ars == 1 && crs == 1, "gemm: A and C need unit row stride");
-    if beta == 0.0 {
+    if m == 0 || n == 0 {
+        return;
+    }
+    if beta != 1.0 {
         for j in 0..n {
-            for i in 0..m {
-                c[(i, j)] = 0.0;
-            }
-        }
-    } else if beta != 1.0 {
-        for j in 0..n {
-            for i in 0..m {
-                c[(i, j)] *= beta;
+            // Safety: C has unit row stride, so its column j is m contiguous entries from (0, j).
+            let col = unsafe { std::slice::from_raw_parts_mut(c.data.ptr_mut().add(j * ccs), m) };
+            if beta == 0.0 {
+                col.fill(0.0);
+            } else {
+                col.iter_mut().for_each(|v| *v *= beta);
             }
         }
     }
-    if m == 0 || n == 0 || k == 0 {
+    if k == 0 {
         return;
     }
     // Safety: the pointers and strides come from the matrices themselves, whose extents were checked above;
@@ -57,9 +58,7 @@ pub fn gemm<R1, C1, S1, R2, C2, S2, R3, C3, S3>(
         let cp = c.data.ptr_mut();
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
+            if std::arch::is_x86_feature_detected!("avx2") {
                 return kernel_avx2(m, n, k, alpha, ap, acs, bp, brs, bcs, cp, ccs);
             }
         }
@@ -67,8 +66,129 @@ pub fn gemm<R1, C1, S1, R2, C2, S2, R3, C3, S3>(
     }
 }
 
+/// Sets a matrix or a column-major view to zero, column by column with `memset` (nalgebra's `fill` walks a
+/// strided element iterator, a visible cost on the large Jacobians of the hot loops).
+pub fn set_zero<R: Dim, C: Dim, S: RawStorageMut<f64, R, C>>(m: &mut Matrix<f64, R, C, S>) {
+    let (nr, nc) = m.shape();
+    let (rs, cs) = m.strides();
+    if rs != 1 || nr == 0 {
+        m.fill(0.0);
+        return;
+    }
+    for j in 0..nc {
+        // Safety: with unit row stride, column j is nr contiguous entries from (0, j), inside the storage.
+        unsafe { std::slice::from_raw_parts_mut(m.data.ptr_mut().add(j * cs), nr) }.fill(0.0);
+    }
+}
+
+/// [`gemm`] for a square block-diagonal `A` given by its diagonal blocks `(first index, size)` (the tangent
+/// Jacobians of `integrate` and `difference`, one block per joint): each block's rows only meet their own columns
+/// of A, so its exact zeros are skipped. Every entry of C gets exactly the operations [`gemm`] would apply (which
+/// only adds exact zero products to its sums), so the results are bit-identical to the dense product's.
+pub fn gemm_block_diagonal<S1, S3>(
+    c: &mut Matrix<f64, nalgebra::Dyn, nalgebra::Dyn, S1>,
+    alpha: f64,
+    a: &DMatrix<f64>,
+    blocks: impl Iterator<Item = (usize, usize)>,
+    b: &Matrix<f64, nalgebra::Dyn, nalgebra::Dyn, S3>,
+    beta: f64,
+) where
+    S1: RawStorageMut<f64, nalgebra::Dyn, nalgebra::Dyn>,
+    S3: RawStorage<f64, nalgebra::Dyn, nalgebra::Dyn>,
+{
+    let n = c.ncols();
+    assert!(
+        a.is_square() && a.nrows() == c.nrows() && b.nrows() == a.nrows() && b.ncols() == n,
+        "gemm_block_diagonal: dimension mismatch"
+    );
+    // gemm's column split: the last n % 4 columns are updated directly, the others through an accumulator.
+    let n_main = n - n % 4;
+    for (i0, len) in blocks {
+        if len == 1 {
+            let aii = a[(i0, i0)];
+            for j in 0..n {
+                let x = c[(i0, j)];
+                let x = if beta == 0.0 {
+                    0.0
+                } else if beta != 1.0 {
+                    x * beta
+                } else {
+                    x
+                };
+                let bij = b[(i0, j)];
+                c[(i0, j)] = if j < n_main {
+                    x + alpha * (0.0 + aii * bij)
+                } else {
+                    x + aii * (alpha * bij)
+                };
+            }
+        } else {
+            gemm(
+                &mut c.view_mut((i0, 0), (len, n)),
+                alpha,
+                &a.view((i0, i0), (len, len)),
+                &b.view((i0, 0), (len, n)),
+                beta,
+            );
+        }
+    }
+}
+
+/// `dst = srcᵀ` for plain matrices, in 4 × 4 blocks so that both sides stay in cache lines (nalgebra's
+/// `transpose_to` writes one strided element at a time).
+pub fn transpose(src: &DMatrix<f64>, dst: &mut DMatrix<f64>) {
+    let (m, n) = src.shape();
+    assert!(dst.shape() == (n, m), "transpose: dimension mismatch");
+    let s = src.as_slice();
+    let d = dst.as_mut_slice();
+    let (m4, n4) = (m - m % 4, n - n % 4);
+    for j0 in (0..n4).step_by(4) {
+        for i0 in (0..m4).step_by(4) {
+            // Full block: four contiguous reads of src's columns, four contiguous writes of dst's columns.
+            let mut b = [[0.0; 4]; 4];
+            for (c, col) in b.iter_mut().enumerate() {
+                col.copy_from_slice(&s[i0 + (j0 + c) * m..i0 + (j0 + c) * m + 4]);
+            }
+            for r in 0..4 {
+                let o = j0 + (i0 + r) * n;
+                d[o..o + 4].copy_from_slice(&[b[0][r], b[1][r], b[2][r], b[3][r]]);
+            }
+        }
+    }
+    // Edges: the last m % 4 rows and n % 4 columns of src.
+    for j in 0..n {
+        let rows = if j < n4 { m4..m } else { 0..m };
+        for i in rows {
+            d[j + i * n] = s[i + j * m];
+        }
+    }
+}
+
+/// Asks the cache hierarchy for `data` ahead of its use (a hint: no effect on results). The Riccati sweep reads
+/// each node's derivatives once per iteration, too far apart for the hardware prefetchers to see coming.
+#[inline]
+pub fn prefetch(data: &[f64]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T1, _mm_prefetch};
+        // One request per 64-byte line.
+        for line in data.chunks(8) {
+            // Safety: a prefetch never faults, and the pointer is inside `data`.
+            unsafe { _mm_prefetch::<_MM_HINT_T1>(line.as_ptr().cast()) };
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = data;
+}
+
+/// `dst = src` for plain matrices of equal shape (one `memcpy`).
+pub fn copy(dst: &mut DMatrix<f64>, src: &DMatrix<f64>) {
+    assert!(dst.shape() == src.shape(), "copy: dimension mismatch");
+    dst.as_mut_slice().copy_from_slice(src.as_slice());
+}
+
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
+#[target_feature(enable = "avx2")]
 unsafe fn kernel_avx2(
     m: usize,
     n: usize,
@@ -82,12 +202,215 @@ unsafe fn kernel_avx2(
     c: *mut f64,
     ldc: usize,
 ) {
-    // The same loop, compiled with AVX2/FMA so the inner axpys vectorize 4-wide.
-    unsafe { kernel(m, n, k, alpha, a, lda, b, brs, bcs, c, ldc) }
+    let g = Operands {
+        m,
+        k,
+        alpha,
+        a,
+        lda,
+        b,
+        brs,
+        bcs,
+        c,
+        ldc,
+    };
+    // The portable kernel's column split (its last n % 4 columns are updated directly, its others through an
+    // accumulator), so that both give bit-identical results.
+    let n_main = n - n % 4;
+    let mut j = 0;
+    unsafe {
+        while j + avx::NC <= n_main {
+            avx::panel::<{ avx::NC }>(&g, j);
+            j += avx::NC;
+        }
+        match n_main - j {
+            1 => avx::panel::<1>(&g, j),
+            2 => avx::panel::<2>(&g, j),
+            3 => avx::panel::<3>(&g, j),
+            4 => avx::panel::<4>(&g, j),
+            5 => avx::panel::<5>(&g, j),
+            _ => {}
+        }
+        for j in n_main..n {
+            avx::direct_column(&g, j);
+        }
+    }
 }
 
-/// Register-blocked: 8 × 4 tiles of C accumulate over all of k in registers (the arrays below vectorize to
-/// eight 4-wide registers with AVX2), then are added to C once; edges fall back to a simple loop.
+/// The raw operands of one product (see [`gemm`]).
+#[cfg(target_arch = "x86_64")]
+struct Operands {
+    m: usize,
+    k: usize,
+    alpha: f64,
+    a: *const f64,
+    lda: usize,
+    b: *const f64,
+    brs: usize,
+    bcs: usize,
+    c: *mut f64,
+    ldc: usize,
+}
+
+/// AVX2 micro-kernels. Every entry of C is computed exactly as in the portable [`kernel`] (separate multiplies
+/// and adds in the same order, no FMA contraction), so the results do not depend on the path taken: the solves
+/// are sensitive enough to rounding that a different one changes their iteration counts.
+#[cfg(target_arch = "x86_64")]
+mod avx {
+    use super::Operands;
+    use std::arch::x86_64::*;
+
+    /// Columns per panel: an 8 × NC tile keeps 2·NC accumulators in the 16 ymm registers.
+    pub(super) const NC: usize = 6;
+
+    /// All-lanes mask, and the mask of the first `r` < 4 lanes.
+    #[inline(always)]
+    unsafe fn row_mask(r: usize) -> __m256i {
+        let r = r as i64;
+        unsafe { _mm256_set_epi64x(-((r > 3) as i64), -((r > 2) as i64), -((r > 1) as i64), -1) }
+    }
+
+    #[inline(always)]
+    unsafe fn load(p: *const f64, mask: __m256i, masked: bool) -> __m256d {
+        unsafe {
+            if masked {
+                _mm256_maskload_pd(p, mask)
+            } else {
+                _mm256_loadu_pd(p)
+            }
+        }
+    }
+
+    #[inline(always)]
+    unsafe fn store(p: *mut f64, v: __m256d, mask: __m256i, masked: bool) {
+        unsafe {
+            if masked {
+                _mm256_maskstore_pd(p, mask, v)
+            } else {
+                _mm256_storeu_pd(p, v)
+            }
+        }
+    }
+
+    /// Columns `j..j + W` of C, all rows: `C += α·(Σ_p A_p B_pj)`, the sum accumulated in registers.
+    #[inline(always)]
+    pub(super) unsafe fn panel<const W: usize>(g: &Operands, j: usize) {
+        unsafe {
+            let mut i = 0;
+            while i + 8 <= g.m {
+                tile8::<W>(g, i, j);
+                i += 8;
+            }
+            if i + 4 <= g.m {
+                tile4::<W>(g, i, j, row_mask(4), false);
+                i += 4;
+            }
+            if i < g.m {
+                tile4::<W>(g, i, j, row_mask(g.m - i), true);
+            }
+        }
+    }
+
+    #[inline(always)]
+    unsafe fn tile8<const W: usize>(g: &Operands, i: usize, j: usize) {
+        unsafe {
+            let mut acc = [[_mm256_setzero_pd(); 2]; W];
+            let mut ap = g.a.add(i);
+            let mut bp = g.b.add(j * g.bcs);
+            for _ in 0..g.k {
+                let a0 = _mm256_loadu_pd(ap);
+                let a1 = _mm256_loadu_pd(ap.add(4));
+                for (cc, acc) in acc.iter_mut().enumerate() {
+                    let bv = _mm256_broadcast_sd(&*bp.add(cc * g.bcs));
+                    acc[0] = _mm256_add_pd(acc[0], _mm256_mul_pd(a0, bv));
+                    acc[1] = _mm256_add_pd(acc[1], _mm256_mul_pd(a1, bv));
+                }
+                ap = ap.add(g.lda);
+                bp = bp.add(g.brs);
+            }
+            let al = _mm256_set1_pd(g.alpha);
+            for (cc, acc) in acc.iter().enumerate() {
+                let cp = g.c.add(i + (j + cc) * g.ldc);
+                let v = _mm256_add_pd(_mm256_loadu_pd(cp), _mm256_mul_pd(al, acc[0]));
+                _mm256_storeu_pd(cp, v);
+                let cp = cp.add(4);
+                let v = _mm256_add_pd(_mm256_loadu_pd(cp), _mm256_mul_pd(al, acc[1]));
+                _mm256_storeu_pd(cp, v);
+            }
+        }
+    }
+
+    /// Four rows, or (`masked`) the rows of `mask`: the last 1–3 rows of C, read and written through it.
+    #[inline(always)]
+    unsafe fn tile4<const W: usize>(g: &Operands, i: usize, j: usize, mask: __m256i, masked: bool) {
+        unsafe {
+            let mut acc = [_mm256_setzero_pd(); W];
+            let mut ap = g.a.add(i);
+            let mut bp = g.b.add(j * g.bcs);
+            for _ in 0..g.k {
+                let a0 = load(ap, mask, masked);
+                for (cc, acc) in acc.iter_mut().enumerate() {
+                    let bv = _mm256_broadcast_sd(&*bp.add(cc * g.bcs));
+                    *acc = _mm256_add_pd(*acc, _mm256_mul_pd(a0, bv));
+                }
+                ap = ap.add(g.lda);
+                bp = bp.add(g.brs);
+            }
+            let al = _mm256_set1_pd(g.alpha);
+            for (cc, acc) in acc.iter().enumerate() {
+                let cp = g.c.add(i + (j + cc) * g.ldc);
+                let v = _mm256_add_pd(load(cp, mask, masked), _mm256_mul_pd(al, *acc));
+                store(cp, v, mask, masked);
+            }
+        }
+    }
+
+    /// Column j of C updated term by term, `C_j += A_p·(α B_pj)` for p in order (C held in registers).
+    #[inline(always)]
+    pub(super) unsafe fn direct_column(g: &Operands, j: usize) {
+        unsafe {
+            let mut i = 0;
+            while i < g.m {
+                let r = (g.m - i).min(4);
+                let masked = r < 4;
+                let mask = row_mask(r);
+                if r == 4 && i + 8 <= g.m {
+                    let cp = g.c.add(i + j * g.ldc);
+                    let mut c0 = _mm256_loadu_pd(cp);
+                    let mut c1 = _mm256_loadu_pd(cp.add(4));
+                    let mut ap = g.a.add(i);
+                    let mut bp = g.b.add(j * g.bcs);
+                    for _ in 0..g.k {
+                        let bj = _mm256_set1_pd(g.alpha * *bp);
+                        c0 = _mm256_add_pd(c0, _mm256_mul_pd(_mm256_loadu_pd(ap), bj));
+                        c1 = _mm256_add_pd(c1, _mm256_mul_pd(_mm256_loadu_pd(ap.add(4)), bj));
+                        ap = ap.add(g.lda);
+                        bp = bp.add(g.brs);
+                    }
+                    _mm256_storeu_pd(cp, c0);
+                    _mm256_storeu_pd(cp.add(4), c1);
+                    i += 8;
+                    continue;
+                }
+                let cp = g.c.add(i + j * g.ldc);
+                let mut c0 = load(cp, mask, masked);
+                let mut ap = g.a.add(i);
+                let mut bp = g.b.add(j * g.bcs);
+                for _ in 0..g.k {
+                    let bj = _mm256_set1_pd(g.alpha * *bp);
+                    c0 = _mm256_add_pd(c0, _mm256_mul_pd(load(ap, mask, masked), bj));
+                    ap = ap.add(g.lda);
+                    bp = bp.add(g.brs);
+                }
+                store(cp, c0, mask, masked);
+                i += r;
+            }
+        }
+    }
+}
+
+/// The portable fallback: 8 × 4 tiles of C accumulate over all of k in registers, then are added to C once;
+/// edges fall back to a simple loop.
 #[inline(always)]
 unsafe fn kernel(
     m: usize,
@@ -167,7 +490,17 @@ mod tests {
 
     #[test]
     fn matches_nalgebra_on_matrices_and_views() {
-        for (m, n, k) in [(1, 1, 1), (5, 7, 3), (84, 84, 84), (36, 84, 84), (13, 6, 9)] {
+        for (m, n, k) in [
+            (1, 1, 1),
+            (5, 7, 3),
+            (84, 84, 84),
+            (36, 84, 84),
+            (13, 6, 9),
+            (3, 11, 2),
+            (42, 120, 42),
+            (7, 5, 84),
+            (86, 13, 0),
+        ] {
             let a = DMatrix::from_fn(m, k, |i, j| ((i * 7 + j * 3) % 11) as f64 - 5.0);
             let b = DMatrix::from_fn(k, n, |i, j| ((i * 5 + j) % 13) as f64 * 0.25);
             let c0 = DMatrix::from_fn(m, n, |i, j| (i + j) as f64);
@@ -181,6 +514,64 @@ mod tests {
                     "{m}x{n}x{k}"
                 );
             }
+        }
+        // The dispatched path (AVX2 where available) and the portable kernel agree to the bit.
+        for (m, n, k) in [
+            (84, 84, 84),
+            (36, 42, 84),
+            (13, 7, 9),
+            (3, 2, 5),
+            (86, 5, 36),
+        ] {
+            let a = DMatrix::from_fn(m, k, |i, j| ((i * 7 + j * 3) as f64 * 0.37).sin());
+            let b = DMatrix::from_fn(k, n, |i, j| ((i * 5 + j) as f64 * 0.11).cos());
+            let mut want = DMatrix::from_fn(m, n, |i, j| (i + j) as f64 * 0.1);
+            let mut got = want.clone();
+            gemm(&mut got, -0.7, &a, &b, 1.0);
+            // Safety: the operands are plain column-major matrices of the stated shapes.
+            unsafe {
+                kernel(
+                    m,
+                    n,
+                    k,
+                    -0.7,
+                    a.as_ptr(),
+                    m,
+                    b.as_ptr(),
+                    1,
+                    k,
+                    want.as_mut_ptr(),
+                    m,
+                );
+            }
+            assert_eq!(want, got, "{m}x{n}x{k}");
+        }
+        // The block-diagonal product, against the dense one (both C-update paths: 42 = 40 + 2 columns).
+        let blocks = [(0, 6), (6, 1), (7, 1), (8, 3), (11, 1)];
+        let mut a = DMatrix::zeros(12, 12);
+        for &(i0, len) in &blocks {
+            for r in i0..i0 + len {
+                for c in i0..i0 + len {
+                    a[(r, c)] =
+                        ((r * 13 + c * 7) as f64 * 0.29).sin() + if r == c { 1.0 } else { 0.0 };
+                }
+            }
+        }
+        let b = DMatrix::from_fn(12, 42, |i, j| ((i * 3 + j * 11) as f64 * 0.17).cos());
+        for (alpha, beta) in [(1.0, 0.0), (0.0001, 1.0), (-0.3, 0.5)] {
+            let c0 = DMatrix::from_fn(12, 42, |i, j| (i as f64 - j as f64) * 0.01);
+            let mut want = c0.clone();
+            gemm(&mut want, alpha, &a, &b, beta);
+            let mut got = c0.clone();
+            gemm_block_diagonal(&mut got, alpha, &a, blocks.iter().copied(), &b, beta);
+            assert_eq!(want, got, "alpha {alpha}, beta {beta}");
+        }
+        // The blocked transpose, edges included.
+        for (m, n) in [(84, 84), (84, 36), (7, 13), (3, 2), (0, 5)] {
+            let a = DMatrix::from_fn(m, n, |i, j| (i * 100 + j) as f64);
+            let mut t = DMatrix::zeros(n, m);
+            transpose(&a, &mut t);
+            assert_eq!(t, a.transpose(), "{m}x{n}");
         }
         // Column views, a transposed B view (non-unit row stride) and a sub-block of C.
         let big = DMatrix::from_fn(20, 30, |i, j| (i as f64 * 0.3 - j as f64 * 0.1).sin());

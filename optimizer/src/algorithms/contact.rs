@@ -179,7 +179,7 @@ fn factor_contact_space(
 ) -> Result<(), DynamicsError> {
     let n = model.nv;
     let h = data.ltdl.as_slice();
-    cd.w.fill(0.0);
+    crate::linalg::set_zero(&mut cd.w);
     for (k, c) in contacts.iter().enumerate() {
         let chain = frame_chain(model, c.frame);
         for r in cd.offsets[k]..cd.offsets[k] + c.kind.dim() {
@@ -245,7 +245,8 @@ pub fn contact_dynamics(
         let gl = data.o_mi[i].rotation.transpose() * g.linear;
         data.a[i] = data.a_gf[i] + Motion::new(gl, nalgebra::Vector3::zeros());
     }
-    crba(model, data, q);
+    // The RNEA above left the placements at q.
+    super::crba::crba_at_placements(model, data);
     if !factorize(model, data) {
         return Err(DynamicsError::MassMatrixNotPositiveDefinite);
     }

@@ -51,6 +51,12 @@ pub trait Residual: Send + Sync {
     fn depends_on_u(&self) -> bool {
         false
     }
+    /// True if every `calc_diff` writes the same entries of `Rx` and `Ru` and never touches the others, so that
+    /// the zeros they were created with stand and the sum can skip zeroing them before each call (default:
+    /// false).
+    fn keeps_jacobian_pattern(&self) -> bool {
+        false
+    }
     /// A workspace for this residual (default: none).
     fn create_workspace(&self) -> Box<dyn Any + Send + Sync> {
         Box::new(())
@@ -64,7 +70,8 @@ pub trait Residual: Send + Sync {
         u: Option<&DVector<f64>>,
         s: &Shared,
     );
-    /// `Rx` (nr × ndx) and `Ru` (nr × nu), at the point of the last `calc`. Both are zeroed before the call.
+    /// `Rx` (nr × ndx) and `Ru` (nr × nu), at the point of the last `calc`. Both are zeroed before the call (`Ru`
+    /// only for residuals that [depend on u](Self::depends_on_u); the others must leave it alone).
     fn calc_diff(
         &self,
         rx: &mut DMatrix<f64>,
@@ -301,17 +308,23 @@ impl CostSum {
         u: Option<&DVector<f64>>,
         s: &Shared,
     ) {
-        d.lx.fill(0.0);
-        d.lu.fill(0.0);
-        d.lxx.fill(0.0);
-        d.lxu.fill(0.0);
-        d.luu.fill(0.0);
+        // Slice fills (memset): nalgebra's `fill` walks a strided iterator, a visible cost on these sizes.
+        for m in [&mut d.lxx, &mut d.lxu, &mut d.luu] {
+            m.as_mut_slice().fill(0.0);
+        }
+        d.lx.as_mut_slice().fill(0.0);
+        d.lu.as_mut_slice().fill(0.0);
         for (item, id) in self.items.iter().zip(d.items.iter_mut()) {
             if !Self::counts(item, u) {
                 continue;
             }
-            id.rx.fill(0.0);
-            id.ru.fill(0.0);
+            if !item.residual.keeps_jacobian_pattern() {
+                id.rx.as_mut_slice().fill(0.0);
+                // Only read for residuals of u: the others' Ru stays zero.
+                if item.residual.depends_on_u() {
+                    id.ru.as_mut_slice().fill(0.0);
+                }
+            }
             item.residual
                 .calc_diff(&mut id.rx, &mut id.ru, id.ws.as_mut(), x, u, s);
             item.activation
