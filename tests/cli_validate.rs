@@ -335,3 +335,40 @@ fn plan_check_flags_floor_cone_and_pulling_violations() {
     assert!(c.violations.iter().any(|v| v.contains("pulls")));
     assert!(c.violations.iter().any(|v| v.contains("friction cone")));
 }
+
+/// `gait bench replay` times the same closed loop (a measurement: only its structure is tested) and refuses a
+/// directory without a plan, naming it.
+#[test]
+fn bench_replay_reports_the_step_cost_of_the_closed_loop() {
+    let f = fixture();
+    let dir = tempfile::tempdir().unwrap();
+    write_out_dir(dir.path(), f);
+    let d = dir.path().to_str().unwrap();
+    let o = gait(&["bench", "replay", d, "--repeats", "2", "--json"], &repo());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(num(&v, &["nv"]), 42.0);
+    assert_eq!(num(&v, &["runs"]), 2.0);
+    // 50 nodes of 10 ms at MuJoCo's 2 ms step.
+    assert_eq!(num(&v, &["steps"]), 250.0);
+    assert_eq!(v["fell"], Value::Bool(false));
+    for fig in ["mj_step", "replay_loop"] {
+        let best = num(&v, &[fig, "best_us"]);
+        let median = num(&v, &[fig, "median_us"]);
+        assert!(best > 0.0 && best <= median, "{fig}: {best} {median}");
+        let rt = num(&v, &[fig, "best_realtime_factor"]);
+        assert!(
+            (rt - 0.002 / (best * 1e-6)).abs() < 1e-9 * rt,
+            "{fig}: {rt}"
+        );
+    }
+    // The loop includes MuJoCo's step.
+    assert!(num(&v, &["replay_loop", "median_us"]) >= num(&v, &["mj_step", "best_us"]));
+    // Writes nothing into the directory.
+    assert_eq!(
+        names(dir.path()),
+        ["gains.bin", "model.urdf", "trajectory.csv"]
+    );
+    let o = gait(&["bench", "replay", "no/such/dir"], &repo());
+    assert_clean_failure(&o, &["no/such/dir"]);
+}

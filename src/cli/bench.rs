@@ -40,6 +40,8 @@ pub enum BenchCommand {
     Dynamics(DynamicsArgs),
     /// Time an FDDP solve of the fixed 42-DoF contact problem, per iteration and per phase.
     Solver(super::bench_solver::SolverArgs),
+    /// Time the closed-loop MuJoCo replay of an optimized gait (µs per mj_step, × real time).
+    Replay(super::bench_replay::ReplayArgs),
 }
 
 /// `gait bench dynamics`.
@@ -76,6 +78,7 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
     match cmd {
         BenchCommand::Dynamics(a) => dynamics(&a),
         BenchCommand::Solver(a) => super::bench_solver::run(&a),
+        BenchCommand::Replay(a) => super::bench_replay::run(&a),
     }
 }
 

@@ -3,6 +3,7 @@
 //! Subcommands: `model`, `pattern`, `mjcf`, `optimize`, `validate`, `bench` (and `report`, `run`).
 
 mod bench;
+mod bench_replay;
 mod bench_solver;
 mod fsio;
 mod mjcf;
