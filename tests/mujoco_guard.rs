@@ -109,6 +109,12 @@ fn default_subject_optimizes_and_its_replay_does_not_get_worse() {
             num(cl, &["swing_foot_rms_cm"]),
             num(&guard, &["closed_loop", "swing_foot_rms_cm"]),
         );
+        // The stance foot must not slide on the soft floor (the feasibility verdict's own limit is 2 cm).
+        worse(
+            "closed_loop.stance_slip_cm",
+            num(cl, &["stance_slip_cm"]),
+            num(&guard, &["closed_loop", "stance_slip_cm"]),
+        );
     }
     // In the optimizer's own contact model (the plan's contacts held rigidly in MuJoCo) the gains track the
     // whole cycle: a regression here is in the plan, the gains or the replay, not in the soft floor.

@@ -137,3 +137,83 @@ fn a_bad_joint_range_is_refused_before_solving() {
         assert_clean_failure(&o, &needles);
     }
 }
+
+/// The posture reference's rate rows: in `physical` the constant rate from the previous posture knot to the
+/// node's own (one time span for every joint, no longer than the phase), zero on the last node of each half
+/// cycle; in `paper` zero everywhere (the converged Crocoddyl problem's `x_ref = (q_ref, 0)`).
+#[test]
+fn physical_posture_rates_follow_the_knots_and_paper_keeps_zero() {
+    let tmp = tempfile::tempdir().unwrap();
+    for preset in ["physical", "paper"] {
+        let p = problem(preset, &tmp.path().join(preset));
+        let (nq, nv) = (
+            p["nq"].as_u64().unwrap() as usize,
+            p["nv"].as_u64().unwrap() as usize,
+        );
+        let nodes = p["nodes"].as_array().unwrap();
+        let posture_end = 10.0;
+        let mut previous: Option<Vec<f64>> = None;
+        let mut current: Option<Vec<f64>> = None;
+        let (mut moving, mut checked) = (0, 0);
+        for n in nodes {
+            let c = cost(n, "posture").unwrap();
+            let x: Vec<f64> = c["residual"]["reference"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_f64().unwrap())
+                .collect();
+            assert_eq!(x.len(), nq + nv);
+            let (q, rate) = (x[..nq].to_vec(), &x[nq..]);
+            if current.as_ref() != Some(&q) {
+                previous = current.replace(q.clone());
+            }
+            let w = c["weight"].as_f64().unwrap();
+            // The terminal node ends the second half cycle.
+            let last_of_half = (w - posture_end).abs() < 1e-12 || n["terminal"].as_bool().unwrap();
+            if preset == "paper" || last_of_half {
+                assert!(
+                    rate.iter().all(|r| *r == 0.0),
+                    "{preset}: node {} rate {rate:?}",
+                    n["index"]
+                );
+                continue;
+            }
+            let Some(prev) = &previous else { continue };
+            // Revolute joints: q[7 + j] and v[6 + j]; the rate is (q - prev) / T with one T for all of them.
+            let phase_time: f64 = nodes
+                .iter()
+                .filter(|m| m["phase"] == n["phase"] && !m["terminal"].as_bool().unwrap())
+                .map(|m| m["dt"].as_f64().unwrap())
+                .sum();
+            let spans: Vec<f64> = (0..nv - 6)
+                .filter(|j| (q[7 + j] - prev[7 + j]).abs() > 1e-3)
+                .map(|j| (q[7 + j] - prev[7 + j]) / rate[6 + j])
+                .collect();
+            assert!(!spans.is_empty());
+            moving += 1;
+            for t in &spans {
+                assert!(
+                    (t - spans[0]).abs() < 1e-9 * spans[0].abs(),
+                    "node {}: spans {spans:?}",
+                    n["index"]
+                );
+            }
+            assert!(
+                spans[0] > 0.0 && spans[0] <= phase_time + 1e-12,
+                "node {}: span {} phase {phase_time}",
+                n["index"],
+                spans[0]
+            );
+            checked += 1;
+        }
+        if preset == "physical" {
+            assert!(
+                moving > nodes.len() / 2,
+                "{moving} of {} nodes with knot rates",
+                nodes.len()
+            );
+            assert_eq!(moving, checked);
+        }
+    }
+}

@@ -31,7 +31,11 @@
 //!   translation excluded (`physical`: the base's linear velocity too, `posture_base_velocity`), the
 //!   trunk's rows (pelvis orientation, lumbar joints) × `posture_trunk` (10: at 1 the trunk pitches by 20–35°
 //!   to balance, where people keep it within about 5°). The velocities are part of the residual: a posture
-//!   cost on `q` alone leaves the light distal segments free to swing through their whole range;
+//!   cost on `q` alone leaves the light distal segments free to swing through their whole range. Their
+//!   reference is zero in `paper`; in `physical` (`posture_rates`) it is the constant rate from the previous
+//!   knot to the next (`(q_next ⊖ q_prev) / Δt`, from the discrete targets alone; zero at the last node of each
+//!   half cycle): a zero rate brakes every joint towards rest, and the physical knees swung through 36–47°
+//!   where OLI's go through 59–62° (with the knot rates 55–63° over the nine subjects);
 //! - `joint_limits` (1e3): a quadratic barrier keeping the joint angles inside the model's limits (narrowed by
 //!   `joint_range_deg`: `physical` stops the knees at full extension, where the model allows 20° beyond) and
 //!   the joint rates within `velocity_limit`;
@@ -305,6 +309,14 @@ pub struct ProblemConfig {
     /// Use the pattern's mid-phase figures (`phases.mid`) as a second knot of each phase's targets, posture and
     /// guess (not in the paper, which has phase-end targets only).
     pub mid_targets: bool,
+    /// The rate reference of the posture residual: the constant rate that takes the posture from the previous
+    /// knot (phase start or mid-phase posture) to the next one, their difference over the time between them,
+    /// instead of zero (the last node of each half cycle keeps zero). Derived from the discrete targets alone.
+    /// A zero reference brakes every joint towards rest: with it the physical plans swung the knees through
+    /// 36–47° where OLI's go through 59–62°; with the knot rates 55–63° (nine subjects), and the replays slip
+    /// less (stance slip 1.0–1.4 cm instead of 2.2–3.5 for eight of nine). Unset: on for `physical`, off for
+    /// `paper` (the converged Crocoddyl problem had `x_ref = (q_ref, 0)`).
+    pub posture_rates: Option<bool>,
     /// Cost weights.
     pub weights: Weights,
     /// Solver: `box_fddp` (torque limits) or `fddp`.
@@ -338,6 +350,7 @@ impl Default for ProblemConfig {
             joint_range_deg: None,
             clearance: 0.015,
             mid_targets: true,
+            posture_rates: None,
             scale_by_leg_length: true,
             com_from_posture: ComFromPosture::Height,
             weights: Weights::default(),
@@ -413,6 +426,12 @@ impl ProblemConfig {
         self.terminal_dt.unwrap_or(true)
     }
 
+    /// Whether [`ProblemConfig::posture_rates`] is in effect.
+    pub fn posture_rates_on(&self) -> bool {
+        self.posture_rates
+            .unwrap_or(self.preset == Preset::Physical)
+    }
+
     /// Whether the edge barriers of [`ProblemConfig::foot_edges`] are in effect.
     pub fn foot_edges_on(&self) -> bool {
         self.foot_edges.unwrap_or(self.preset == Preset::Physical)
@@ -428,6 +447,7 @@ impl ProblemConfig {
         c.weights.contact_drift = Some(self.drift_weight());
         c.consistent_targets = Some(self.targets_consistent());
         c.foot_edges = Some(self.foot_edges_on());
+        c.posture_rates = Some(self.posture_rates_on());
         c.terminal_dt = Some(self.terminal_scaled());
         c.weights.posture = Some(self.posture_weight());
         c.weights.posture_base_velocity = Some(self.posture_base_velocity());
@@ -1062,6 +1082,7 @@ pub fn build_gait_problem(
         com: (Vector3<f64>, Vector3<f64>),
         com_mid: Option<Vector3<f64>>,
         points: Vec<TrackedPoint>,
+        posture_start: DVector<f64>,
         posture: DVector<f64>,
         mid: Option<(f64, DVector<f64>)>,
     }
@@ -1136,6 +1157,7 @@ pub fn build_gait_problem(
                 _ => None,
             },
             points,
+            posture_start: boundary_q[p].clone(),
             posture: boundary_q[p + 1].clone(),
             mid: mid_q[p].clone(),
         });
@@ -1464,11 +1486,18 @@ pub fn build_gait_problem(
             }
         }
         // The posture target is the next knot: the mid-phase posture in the first part of the phase.
-        let posture = match &tg.mid {
-            Some((f, q)) if s < *f => q,
-            _ => &tg.posture,
+        let (previous, posture, span) = match &tg.mid {
+            Some((f, q)) if s < *f => (&tg.posture_start, q, *f),
+            Some((f, q)) => (q, &tg.posture, 1.0 - *f),
+            None => (&tg.posture_start, &tg.posture, 1.0),
         };
         xref.rows_mut(0, m.nq).copy_from(posture);
+        // The last node of each half cycle keeps its zero-rate reference (with its tenfold weight, rates towards
+        // the next segment's cut s01's left hip and knee ROM by 5 and 8 degrees).
+        if config.posture_rates_on() && !last_of_half {
+            let rate = difference(m, previous, posture) / (span * ph.duration);
+            xref.rows_mut(m.nq, m.nv).copy_from(&rate);
+        }
         c.add(
             "posture",
             Box::new(ResidualState {
