@@ -217,3 +217,44 @@ fn physical_posture_rates_follow_the_knots_and_paper_keeps_zero() {
         }
     }
 }
+
+/// The knot postures put on their contacts keep the trial's sideways offset between the pelvis and the CoM
+/// target (both presets): laying a rolled stance sole flat must not slide the body sideways away from the CoM
+/// targets (it did by up to 7 cm when the base was as cheap to move as a joint).
+#[test]
+fn knot_postures_stay_over_the_trial_com_sideways() {
+    use gait_optimizer::gait::pattern::GaitPattern;
+    let tmp = tempfile::tempdir().unwrap();
+    let pattern = GaitPattern::load(&repo().join("models/gaits/oli_walk.toml")).unwrap();
+    for preset in ["physical", "paper"] {
+        let p = problem(preset, &tmp.path().join(preset));
+        let nq = p["nq"].as_u64().unwrap() as usize;
+        let nodes = p["nodes"].as_array().unwrap();
+        let reference = |n: &Value, name: &str| -> Vec<f64> {
+            cost(n, name).unwrap()["residual"]["reference"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_f64().unwrap())
+                .collect()
+        };
+        let mut worst: f64 = 0.0;
+        for (k, ph) in pattern.phases.iter().enumerate() {
+            // The last running node of phase k (problem.json numbers phases from 1) tracks its end posture.
+            let last = nodes
+                .iter()
+                .rfind(|n| n["phase"] == k + 1 && !n["terminal"].as_bool().unwrap())
+                .unwrap();
+            let (q, com) = (reference(last, "posture"), reference(last, "com"));
+            assert_eq!(q.len(), 2 * nq - 1);
+            let planned = q[1] - com[1];
+            let trial = ph.target.q[1] - ph.target.com[1];
+            worst = worst.max((planned - trial).abs());
+        }
+        assert!(
+            worst < 0.01,
+            "{preset}: a knot posture is {:.1} cm sideways off the trial's pelvis-to-CoM offset",
+            worst * 100.0
+        );
+    }
+}

@@ -1818,8 +1818,17 @@ fn contact_errors(
     (e, jac)
 }
 
-/// Moves `q` onto the contacts' references by damped Gauss–Newton (least change of q) and projects `v` onto
-/// the contacts' null space (contact points at rest).
+/// The metric of [`make_consistent`]'s least change of q, per tangent coordinate: base translation (per m²)
+/// and base rotation (per rad²) against 1 per rad² for every joint. With all three at 1 the cheapest way to
+/// lay a stance sole flat that the trial had rolled by 2–3° was to slide and tilt the whole body: the
+/// knot postures moved 3–7.5 cm sideways away from the trial's CoM targets (s01; both are tracked), and the
+/// plans were torn between them (s08's replay slipped 2.9 cm). Priced this way the stance ankle, subtalar
+/// and hip take the correction, the knots keep the trial's sideways pelvis-to-CoM offset to 6 mm, the nine
+/// physical solves take 19–23 instead of 29–40 iterations and every replay holds its feet (slip 0.8–1.6 cm).
+const CONSISTENCY_METRIC: [f64; 2] = [100.0, 10.0];
+
+/// Moves `q` onto the contacts' references by damped Gauss–Newton (least change of q in the metric
+/// [`CONSISTENCY_METRIC`]) and projects `v` onto the contacts' null space (contact points at rest).
 fn make_consistent(
     m: &Model,
     data: &mut Data,
@@ -1833,11 +1842,17 @@ fn make_consistent(
         if e.amax() < 1e-12 {
             break;
         }
-        let jjt = &j * j.transpose() + nalgebra::DMatrix::identity(e.len(), e.len()) * 1e-10;
+        // min ½ dqᵀW dq subject to J dq = −e: dq = −W⁻¹Jᵀ (J W⁻¹ Jᵀ)⁻¹ e.
+        let mut jw = j.clone();
+        for c in 0..6 {
+            let w = CONSISTENCY_METRIC[c / 3];
+            jw.column_mut(c).unscale_mut(w);
+        }
+        let jjt = &j * jw.transpose() + nalgebra::DMatrix::identity(e.len(), e.len()) * 1e-10;
         let Some(y) = jjt.cholesky().map(|c| c.solve(&e)) else {
             break;
         };
-        let dq = -(j.transpose() * y);
+        let dq = -(jw.transpose() * y);
         *q = integrate(m, q, &dq);
     }
     if project_velocity {
