@@ -26,7 +26,7 @@
 //! - `toe_velocity` (1e5): the swing toe's linear velocity at the last node of each half cycle (phases 4 and 8),
 //!   so that the foot lands at rest;
 //! - `torque` (1e-3): `‖u‖²`;
-//! - `posture` (0.1, `physical` 0.3; 10 at the last node of each half cycle and the terminal node):
+//! - `posture` (0.1, `physical` 1; 10 at the last node of each half cycle and the terminal node):
 //!   `x ⊖ (q_p, 0)` with the phase-end posture `q_p` (or the mid-phase one before the phase's midpoint), base
 //!   translation excluded (`physical`: the base's linear velocity too, `posture_base_velocity`), the
 //!   trunk's rows (pelvis orientation, lumbar joints) × `posture_trunk` (10: at 1 the trunk pitches by 20–35°
@@ -142,8 +142,10 @@ pub struct Weights {
     pub toe_velocity: f64,
     /// Torque regularization.
     pub torque: f64,
-    /// Posture (and velocity) towards the phase-end posture. Unset: 0.1 for `paper`; 0.3 for `physical`
-    /// (s01: 83 iterations instead of 353, Table I 6/12 rows within 5° of the paper's instead of 4/12).
+    /// Posture (and velocity) towards the phase-end posture. Unset: 0.1 for `paper`; 1 for `physical`, whose
+    /// knots are the OLI trial's: at 0.3 the nine plans cut the knots' excursions (knee R 55° where the
+    /// knots span 60°) and matched 5 of Table I's 12 OLI rows within 5°, at 1 they match 8 (0.6: 7, 2: 8 but
+    /// two replays not feasible), in 19–24 iterations, every MuJoCo replay still feasible.
     pub posture: Option<f64>,
     /// Posture at the last node of each half cycle and the terminal node.
     pub posture_end: f64,
@@ -405,7 +407,7 @@ impl ProblemConfig {
     pub fn posture_weight(&self) -> f64 {
         self.weights.posture.unwrap_or(match self.preset {
             Preset::Paper => 0.1,
-            Preset::Physical => 0.3,
+            Preset::Physical => 1.0,
         })
     }
 
