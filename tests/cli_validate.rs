@@ -107,6 +107,8 @@ fn closed_loop_holds_the_standing_subject_and_open_loop_drifts_more() {
             "com_max_cm",
             "time_within_5cm",
             "swing_foot_rms_cm",
+            "landing_max_cm",
+            "landings",
             "joint_rms_deg",
             "per_phase",
             "grf",

@@ -109,6 +109,15 @@ fn default_subject_optimizes_and_its_replay_does_not_get_worse() {
             num(cl, &["swing_foot_rms_cm"]),
             num(&guard, &["closed_loop", "swing_foot_rms_cm"]),
         );
+        // Each swinging foot lands where the plan puts it (heel and toe at the node its contact starts); both
+        // landings of the cycle must be reached.
+        let landings = cl["landings"].as_array().unwrap();
+        assert_eq!(landings.len(), 2, "landings reached: {landings:?}");
+        worse(
+            "closed_loop.landing_max_cm",
+            num(cl, &["landing_max_cm"]),
+            num(&guard, &["closed_loop", "landing_max_cm"]),
+        );
         // The stance foot must not slide on the soft floor (the feasibility verdict's own limit is 2 cm).
         worse(
             "closed_loop.stance_slip_cm",

@@ -88,7 +88,7 @@ pub fn run(a: ValidateArgs) -> Result<()> {
         println!("  {s}");
     }
     println!(
-        "{:<28} {:>5} {:>7} {:>8} {:>8} {:>8} {:>9} {:>8} {:>8} {:>7} {:>6}",
+        "{:<28} {:>5} {:>7} {:>8} {:>8} {:>8} {:>9} {:>8} {:>8} {:>8} {:>7} {:>6}",
         "mode",
         "fell",
         "at (s)",
@@ -97,13 +97,14 @@ pub fn run(a: ValidateArgs) -> Result<()> {
         "≤5cm (s)",
         "joint rms",
         "swing",
+        "landing",
         "slip",
         "pen mm",
         "sat %"
     );
     for (name, m) in &r.modes {
         println!(
-            "{:<28} {:>5} {:>7} {:>8.2} {:>8.2} {:>8.3} {:>9.2} {:>8} {:>8.2} {:>7.2} {:>6.1}",
+            "{:<28} {:>5} {:>7} {:>8.2} {:>8.2} {:>8.3} {:>9.2} {:>8} {:>8} {:>8.2} {:>7.2} {:>6.1}",
             name,
             if m.fell { "yes" } else { "no" },
             m.fall_time
@@ -113,12 +114,16 @@ pub fn run(a: ValidateArgs) -> Result<()> {
             m.time_within_5cm,
             m.joint_rms_deg,
             fmt_opt(m.swing_foot_rms_cm),
+            fmt_opt(m.landing_max_cm),
             m.stance_slip_cm,
             m.max_penetration_mm,
             100.0 * m.saturation_fraction
         );
     }
-    println!("(cm and deg; swing: swing-foot RMS, '-' when no foot swings)");
+    println!(
+        "(cm and deg; swing: swing-foot RMS, '-' when no foot swings; landing: largest heel or toe error where a \
+         foot lands, '-' when none is reached)"
+    );
     println!("attribution: {}", r.attribution.reading);
     println!(
         "mj_step {:.1} µs at dt = {} s ({:.0}× real time)",

@@ -780,6 +780,7 @@ impl Report {
                     opt_fmt(json_num(m, &["com_rms_cm"]), 1),
                     opt_fmt(json_num(m, &["base_rot_rms_deg"]), 1),
                     opt_fmt(json_num(m, &["swing_foot_rms_cm"]), 1),
+                    opt_fmt(json_num(m, &["landing_max_cm"]), 1),
                     opt_fmt(json_num(m, &["stance_slip_cm"]), 1),
                     format!(
                         "{} / {}",
@@ -802,7 +803,8 @@ impl Report {
              the same with the plan's contact forces applied instead of MuJoCo's contacts; a PD tracker. \
              {validated} of {} subjects validated; a subject without `feasibility.json` is \"not validated\". \
              Per mode: whether the pelvis fell (and when, trajectory time), how much of the stride was simulated, \
-             RMS errors against the plan (CoM, base rotation, swing foot), stance-foot slip, peak vertical GRF \
+             RMS errors against the plan (CoM, base rotation, swing foot), the largest heel or toe error where \
+             a swinging foot lands (the node its contact starts), stance-foot slip, peak vertical GRF \
              planned / simulated, the share of steps with a clamped motor, and MuJoCo's real-time factor.",
             self.subjects.len()
         )];
@@ -820,6 +822,7 @@ impl Report {
                     "CoM RMS (cm)",
                     "Base rot. RMS (°)",
                     "Swing foot RMS (cm)",
+                    "Landing error max (cm)",
                     "Stance slip (cm)",
                     "Peak GRF plan / sim (BW)",
                     "Saturated (%)",

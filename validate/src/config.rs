@@ -176,6 +176,8 @@ pub struct VerdictConfig {
     pub com_rms_cm: f64,
     /// Swing-foot RMS error (cm).
     pub swing_foot_rms_cm: f64,
+    /// Foot placement error where a foot lands (heel or toe, cm).
+    pub landing_cm: f64,
     /// Stance-foot slip (cm).
     pub stance_slip_cm: f64,
     /// Whether a failed plan check makes the gait not feasible.
@@ -270,6 +272,7 @@ impl ValidationConfig {
                 self.verdict.swing_foot_rms_cm,
                 false,
             ),
+            ("verdict.landing_cm", self.verdict.landing_cm, false),
             ("verdict.stance_slip_cm", self.verdict.stance_slip_cm, false),
         ];
         for (name, v, zero_ok) in positive {

@@ -29,6 +29,25 @@ pub struct GrfReport {
     pub cop_max_cm: Option<f64>,
 }
 
+/// Where a swinging foot came down, against the plan: at the node where the foot's first contact starts
+/// (a planned contact frame of that foot active after a node with none), the distance between the simulated
+/// and planned heel and toe points.
+#[derive(Clone, Debug, Serialize)]
+pub struct LandingReport {
+    /// Node of the landing.
+    pub node: usize,
+    /// Its time in the plan (s).
+    pub time: f64,
+    /// Phase of that node.
+    pub phase: usize,
+    /// `right` or `left`.
+    pub foot: String,
+    /// Heel point error (cm).
+    pub heel_cm: f64,
+    /// Toe point error (cm).
+    pub toe_cm: f64,
+}
+
 /// Figures of one phase.
 #[derive(Clone, Debug, Serialize)]
 pub struct PhaseReport {
@@ -100,6 +119,10 @@ pub struct ModeReport {
     pub swing_foot_rms_cm: Option<f64>,
     /// Swing-foot max error (cm).
     pub swing_foot_max_cm: Option<f64>,
+    /// Foot placement error: the largest heel or toe error over the landings reached (cm); null if none.
+    pub landing_max_cm: Option<f64>,
+    /// Each landing reached, in order.
+    pub landings: Vec<LandingReport>,
     /// Largest horizontal displacement of a contact frame during one of its planned contact intervals (cm).
     pub stance_slip_cm: f64,
     /// Largest penetration of a contact sphere into the floor (mm).
@@ -250,6 +273,29 @@ pub fn mode_report(
         };
         e.cop.push(cop);
     }
+    // Landings: a foot with a planned contact at node k and none at node k − 1.
+    let mut landings = Vec::new();
+    for k in 1..ns.min(n) {
+        for side in ['r', 'l'] {
+            if foot_in_contact(k, side) && !foot_in_contact(k - 1, side) {
+                let err = |point: &str| {
+                    let i = FOOT_POINTS
+                        .iter()
+                        .position(|p| *p == format!("{point}_{side}"))
+                        .expect("heel and toe of both feet");
+                    (rec.samples[k].feet[i] - tr.feet[k][i]).norm() * 100.0
+                };
+                landings.push(LandingReport {
+                    node: k,
+                    time: tr.time[k],
+                    phase: tr.phase[k],
+                    foot: if side == 'r' { "right" } else { "left" }.into(),
+                    heel_cm: err("heel"),
+                    toe_cm: err("toe"),
+                });
+            }
+        }
+    }
     // Stance slip: per contact frame, per run of active nodes, the horizontal displacement from the run's first
     // node; attributed to the phase of the node where it is measured.
     let mut slip_at = vec![0.0f64; ns];
@@ -340,6 +386,13 @@ pub fn mode_report(
         worst_joint,
         swing_foot_rms_cm: rms_opt(&swing),
         swing_foot_max_cm: (!swing.is_empty()).then(|| max(&swing)),
+        landing_max_cm: (!landings.is_empty()).then(|| {
+            landings
+                .iter()
+                .map(|l| l.heel_cm.max(l.toe_cm))
+                .fold(0.0, f64::max)
+        }),
+        landings,
         stance_slip_cm: max(&slip_at),
         max_penetration_mm: rec.max_penetration * 1e3,
         saturation_fraction: if rec.steps == 0 {

@@ -64,8 +64,8 @@ pub struct Settings {
     pub solref: [f64; 2],
     /// Friction of the contacts.
     pub friction: f64,
-    /// Verdict thresholds: CoM RMS (cm), swing-foot RMS (cm), stance slip (cm).
-    pub thresholds_cm: [f64; 3],
+    /// Verdict thresholds: CoM RMS (cm), swing-foot RMS (cm), landing error (cm), stance slip (cm).
+    pub thresholds_cm: [f64; 4],
 }
 
 /// The content of `feasibility.json`.
@@ -268,6 +268,14 @@ pub fn validate(
             v.swing_foot_rms_cm
         ));
     }
+    if let Some(l) = cl.landing_max_cm
+        && l > v.landing_cm
+    {
+        reasons.push(format!(
+            "closed-loop foot placement error {l:.2} cm > {} cm where a foot lands",
+            v.landing_cm
+        ));
+    }
     if cl.stance_slip_cm > v.stance_slip_cm {
         reasons.push(format!(
             "closed-loop stance slip {:.2} cm > {} cm",
@@ -329,7 +337,12 @@ pub fn validate(
                 floor_height: floor,
                 solref: mcfg.contact.solref,
                 friction: mcfg.contact.friction[0],
-                thresholds_cm: [v.com_rms_cm, v.swing_foot_rms_cm, v.stance_slip_cm],
+                thresholds_cm: [
+                    v.com_rms_cm,
+                    v.swing_foot_rms_cm,
+                    v.landing_cm,
+                    v.stance_slip_cm,
+                ],
             },
         },
         closed_loop_csv,
