@@ -11,9 +11,8 @@ use std::path::PathBuf;
 
 use anyhow::{Result, bail};
 use clap::Args;
-use gait_mjcf::MujocoConfig;
+use gait_validate::Plan;
 use gait_validate::replay::{Control, Sim, replay};
-use gait_validate::{Plan, ValidationConfig};
 use serde::Serialize;
 
 /// `gait bench replay`.
@@ -82,14 +81,7 @@ fn figure(mut us: Vec<f64>, dt: f64) -> Figure {
 
 /// Runs `gait bench replay`.
 pub fn run(a: &ReplayArgs) -> Result<()> {
-    let vcfg = match &a.config {
-        Some(p) => ValidationConfig::load(p)?,
-        None => ValidationConfig::default(),
-    };
-    let mcfg = match &a.mujoco {
-        Some(p) => MujocoConfig::load(p)?,
-        None => MujocoConfig::default(),
-    };
+    let (vcfg, mcfg) = super::validate::load_configs(a.config.as_ref(), a.mujoco.as_ref())?;
     let plan = Plan::load(&a.out_dir)?;
     let sim = Sim::new(&plan, &mcfg)?;
     let dt = sim.mj.timestep();

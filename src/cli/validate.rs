@@ -30,16 +30,25 @@ fn fmt_opt(x: Option<f64>) -> String {
     x.map_or_else(|| "-".into(), |x| format!("{x:.2}"))
 }
 
-/// Runs `gait validate`.
-pub fn run(a: ValidateArgs) -> Result<()> {
-    let vcfg = match &a.config {
+/// The replay settings and the MuJoCo settings: the files given, else the built-in defaults.
+pub fn load_configs(
+    config: Option<&PathBuf>,
+    mujoco: Option<&PathBuf>,
+) -> Result<(ValidationConfig, MujocoConfig)> {
+    let vcfg = match config {
         Some(p) => ValidationConfig::load(p)?,
         None => ValidationConfig::default(),
     };
-    let mcfg = match &a.mujoco {
+    let mcfg = match mujoco {
         Some(p) => MujocoConfig::load(p)?,
         None => MujocoConfig::default(),
     };
+    Ok((vcfg, mcfg))
+}
+
+/// Runs `gait validate`.
+pub fn run(a: ValidateArgs) -> Result<()> {
+    let (vcfg, mcfg) = load_configs(a.config.as_ref(), a.mujoco.as_ref())?;
     let names = (
         a.config.as_ref().map_or_else(
             || DEFAULT_VALIDATION_NAME.to_string(),
