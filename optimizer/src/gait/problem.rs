@@ -1317,21 +1317,17 @@ pub fn build_gait_problem(
                     continue;
                 }
                 let side = side_of(frame);
-                let partner = if frame.starts_with("toe") {
-                    "heel"
+                // The other point of the same foot, and this point's half-width (heel, metatarsal heads).
+                let (partner, hw) = if frame.starts_with("toe") {
+                    ("heel", config.sole_half_width[1])
                 } else {
-                    "toe"
+                    ("toe", config.sole_half_width[0])
                 };
                 let on = |f: String| node.contacts.iter().any(|(g, _)| *g == f);
                 if on(format!("sole_{side}")) || on(format!("{partner}_{side}")) {
                     continue;
                 }
                 let f = m.frame_id(frame).expect("checked");
-                let hw = if frame.starts_with("toe") {
-                    config.sole_half_width[1]
-                } else {
-                    config.sole_half_width[0]
-                };
                 // Frame y points to the left: medial is −y on the left foot, +y on the right.
                 let medial = if side == "l" { -hw } else { hw };
                 for (edge, y) in [("medial", medial), ("lateral", -medial)] {
