@@ -141,6 +141,32 @@ fn info_and_scale() {
     let o = gait(&["pattern", "info", scaled.to_str().unwrap()], &repo());
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(String::from_utf8_lossy(&o.stdout).contains("for subject s09"));
+    // Knot velocities scale like the initial one: base linear velocity × s / k, rates × 1 / k (Froude k = √s).
+    {
+        use gait_optimizer::gait::pattern::GaitPattern;
+        let a = GaitPattern::load(&repo().join("models/gaits/oli_walk.toml")).unwrap();
+        let b = GaitPattern::load(&scaled).unwrap();
+        let s = b.meta.stature / a.meta.stature;
+        let k = s.sqrt();
+        let pairs = a.phases.iter().zip(&b.phases).flat_map(|(x, y)| {
+            [
+                (x.target.v.clone().unwrap(), y.target.v.clone().unwrap()),
+                (
+                    x.mid.as_ref().unwrap().v.clone().unwrap(),
+                    y.mid.as_ref().unwrap().v.clone().unwrap(),
+                ),
+            ]
+        });
+        for (va, vb) in pairs {
+            for (i, (x, y)) in va.iter().zip(&vb).enumerate() {
+                let f = if i < 3 { s / k } else { 1.0 / k };
+                assert!(
+                    (y - x * f).abs() < 1e-12 * (1.0 + x.abs()),
+                    "v[{i}]: {x} → {y}"
+                );
+            }
+        }
+    }
 
     // Bad inputs: a missing file, a broken pattern, a bad subject; nothing written.
     let o = gait(&["pattern", "info", "no/such/pattern.toml"], &repo());
@@ -154,6 +180,14 @@ fn info_and_scale() {
     std::fs::write(&bad, broken).unwrap();
     let o = gait(&["pattern", "info", bad.to_str().unwrap()], &repo());
     assert_clean_failure(&o, &["broken.toml", "phases[1].duration", "positive"]);
+    // The first phase-end velocity cut to three values.
+    let at = text.match_indices("\nv = [").nth(1).unwrap().0 + 1;
+    let eol = at + text[at..].find('\n').unwrap();
+    let short = format!("{}v = [0.0, 0.0, 0.0]{}", &text[..at], &text[eol..]);
+    let bad_v = tmp.path().join("short_v.toml");
+    std::fs::write(&bad_v, short).unwrap();
+    let o = gait(&["pattern", "info", bad_v.to_str().unwrap()], &repo());
+    assert_clean_failure(&o, &["short_v.toml", "phases[0].target.v", "3 values"]);
     let bad_subject = tmp.path().join("subject.toml");
     std::fs::write(
         &bad_subject,
@@ -176,6 +210,11 @@ fn info_and_scale() {
     assert_clean_failure(&o, &["subject.toml", "height", "9"]);
     assert_eq!(
         dir_names(tmp.path()),
-        vec!["broken.toml", "s09_walk.toml", "subject.toml"]
+        vec![
+            "broken.toml",
+            "s09_walk.toml",
+            "short_v.toml",
+            "subject.toml"
+        ]
     );
 }

@@ -258,3 +258,135 @@ fn knot_postures_stay_over_the_trial_com_sideways() {
         );
     }
 }
+
+/// `pattern_rates`: the posture rate reference minus the knot-to-knot rate is, within each knot-to-knot
+/// segment, the pattern's knot velocity difference `v_b − v_a` times a coefficient linear in the node's phase
+/// fraction that is zero halfway through the segment (so the reference keeps the knot-to-knot mean rate).
+#[test]
+fn pattern_rates_shape_the_knot_rate_with_the_knot_velocities() {
+    use gait_optimizer::gait::pattern::GaitPattern;
+    let tmp = tempfile::tempdir().unwrap();
+    let path = repo().join("models/gaits/oli_walk.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let pattern = GaitPattern::load(&path).unwrap();
+    let g = tmp.path().join("rates.toml");
+    std::fs::write(&g, format!("{text}\n[problem]\npattern_rates = true\n")).unwrap();
+    let read = |out: &Path, gait_file: &Path| -> Value {
+        let o = gait(
+            &[
+                "optimize",
+                "--subject",
+                "models/subjects/s01.toml",
+                "--gait",
+                &gait_file.display().to_string(),
+                "--preset",
+                "physical",
+                "--max-iter",
+                "1",
+                "-q",
+                "--out",
+                &out.display().to_string(),
+            ],
+            &repo(),
+        );
+        assert!(!o.status.success());
+        serde_json::from_slice(&std::fs::read(out.join("problem.json")).unwrap()).unwrap()
+    };
+    let base = read(&tmp.path().join("base"), &path);
+    let shaped = read(&tmp.path().join("shaped"), &g);
+    assert_eq!(shaped["config"]["pattern_rates"], true);
+    let nq = base["nq"].as_u64().unwrap() as usize;
+    let names: Vec<String> = base["joint_names"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n.as_str().unwrap().to_string())
+        .collect();
+    // Pattern joint rates in the problem's joint order.
+    let rates = |v: &[f64]| -> Vec<f64> {
+        names
+            .iter()
+            .map(|n| v[6 + pattern.joint_names.iter().position(|m| m == n).unwrap()])
+            .collect()
+    };
+    let rate_rows = |node: &Value| -> Vec<f64> {
+        cost(node, "posture").unwrap()["residual"]["reference"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .skip(nq + 6)
+            .map(|v| v.as_f64().unwrap())
+            .collect()
+    };
+    let (nb, ns) = (
+        base["nodes"].as_array().unwrap(),
+        shaped["nodes"].as_array().unwrap(),
+    );
+    assert_eq!(nb.len(), ns.len());
+    let mut checked = 0;
+    let mut coefficients = Vec::new();
+    for (p, ph) in pattern.phases.iter().enumerate() {
+        let f = ph.mid.as_ref().unwrap().fraction;
+        let idx: Vec<usize> = (0..nb.len())
+            .filter(|&k| nb[k]["phase"] == p + 1 && !nb[k]["terminal"].as_bool().unwrap())
+            .collect();
+        let n = idx.len() as f64;
+        let v_start = if p == 0 {
+            pattern.initial.v.clone()
+        } else {
+            pattern.phases[p - 1].target.v.clone().unwrap()
+        };
+        let v_mid = ph.mid.as_ref().unwrap().v.clone().unwrap();
+        let v_end = ph.target.v.clone().unwrap();
+        for (i, &k) in idx.iter().enumerate() {
+            let d: Vec<f64> = rate_rows(&ns[k])
+                .iter()
+                .zip(rate_rows(&nb[k]))
+                .map(|(a, b)| a - b)
+                .collect();
+            if cost(&nb[k], "posture").unwrap()["weight"].as_f64().unwrap() == 10.0 {
+                assert!(
+                    d.iter().all(|x| *x == 0.0),
+                    "node {k}: last of a half cycle"
+                );
+                continue;
+            }
+            let s = i as f64 / n;
+            let (a, b, u) = if s < f {
+                (&v_start, &v_mid, s / f)
+            } else {
+                (&v_mid, &v_end, (s - f) / (1.0 - f))
+            };
+            let w: Vec<f64> = rates(b).iter().zip(rates(a)).map(|(x, y)| x - y).collect();
+            // The same factor for every joint: the pattern's rates × the subject's Froude time factor.
+            let (j, _) = w
+                .iter()
+                .enumerate()
+                .max_by(|x, y| x.1.abs().total_cmp(&y.1.abs()))
+                .unwrap();
+            let c = d[j] / w[j];
+            for (dj, wj) in d.iter().zip(&w) {
+                assert!(
+                    (dj - c * wj).abs() < 1e-6 * w[j].abs(),
+                    "node {k}: {dj} vs {c} × {wj}"
+                );
+            }
+            coefficients.push((k, u, c));
+            checked += 1;
+        }
+    }
+    // c = k_time (u − 0.5), one k_time (the subject's Froude time factor 1 / k) for every node.
+    let &(_, u0, c0) = coefficients
+        .iter()
+        .max_by(|x, y| (x.1 - 0.5).abs().total_cmp(&(y.1 - 0.5).abs()))
+        .unwrap();
+    let k_time = c0 / (u0 - 0.5);
+    assert!(k_time > 0.8 && k_time < 1.25, "time factor {k_time}");
+    for (k, u, c) in coefficients {
+        assert!(
+            (c - k_time * (u - 0.5)).abs() < 1e-6,
+            "node {k}: {c} at u = {u}, time factor {k_time}"
+        );
+    }
+    assert!(checked > nb.len() / 2, "{checked} nodes checked");
+}

@@ -583,7 +583,7 @@ pub fn extract_pattern(
         }
         // Halfway through the phase: the same figures, never in contact-consistency terms (no landing rule).
         let t_mid = 0.5 * (start + end);
-        let (mut q_mid, _) = traj.at(&model, t_mid);
+        let (mut q_mid, v_mid) = traj.at(&model, t_mid);
         let com_mid = kin.com(&q_mid) - origin;
         let pts_mid = kin.frames(&q_mid, &[frame_of("heel", swing)?, frame_of("toe", swing)?]);
         let own_mid = foot_height[if swing == r { 0 } else { 1 }];
@@ -601,8 +601,9 @@ pub fn extract_pattern(
             swing_heel: r3(&mid_point(pts_mid[0].translation)),
             swing_toe: r3(&mid_point(pts_mid[1].translation)),
             q: round_q(&q_mid),
+            v: Some(r6v(v_mid.as_slice())),
         };
-        let (mut q, _) = traj.at(&model, end);
+        let (mut q, v_end) = traj.at(&model, end);
         let com = kin.com(&q) - origin;
         let pts = kin.frames(&q, &[frame_of("heel", swing)?, frame_of("toe", swing)?]);
         // Swing foot points: relative to that foot's own flat height, never below the floor.
@@ -646,6 +647,7 @@ pub fn extract_pattern(
                 swing_heel: r3(&heel_target),
                 swing_toe: r3(&toe_target),
                 q: round_q(&q),
+                v: Some(r6v(v_end.as_slice())),
             },
             mid: Some(mid),
         });

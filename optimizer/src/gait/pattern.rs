@@ -224,6 +224,10 @@ pub struct Target {
     /// Posture `[x y z qx qy qz qw, joints…]` (the base position is informative: the paper's posture cost is on
     /// the base orientation and the joint angles).
     pub q: Vec<f64>,
+    /// Velocity of the source motion at the phase end, `[v ω (pelvis frame), joint rates…]`: the rate
+    /// reference of the posture residual under `posture_rates = "pattern"` (absent in older patterns).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub v: Option<Vec<f64>>,
 }
 
 /// The state of the source motion halfway through a phase (an addition to the paper's phase-end targets: the
@@ -241,6 +245,9 @@ pub struct MidTarget {
     pub swing_toe: [f64; 3],
     /// Posture `[x y z qx qy qz qw, joints…]`.
     pub q: Vec<f64>,
+    /// Velocity of the source motion there, `[v ω (pelvis frame), joint rates…]` (see [`Target::v`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub v: Option<Vec<f64>>,
 }
 
 /// One contact phase.
@@ -408,6 +415,17 @@ impl Check<'_> {
         self.finite_all(field, q)?;
         self.unit_quaternion(&format!("{field}[3..7]"), &q[3..7])
     }
+
+    fn velocity(&self, field: &str, v: &[f64], nj: usize) -> Result<(), PatternError> {
+        if v.len() != 6 + nj {
+            return Err(self.bad(
+                field,
+                format!("{} values", v.len()),
+                format!("6 (base) + {nj} joint rates are needed"),
+            ));
+        }
+        self.finite_all(field, v)
+    }
 }
 
 impl GaitPattern {
@@ -535,14 +553,7 @@ impl GaitPattern {
         }
         let nj = self.joint_names.len();
         c.configuration("initial.q", &self.initial.q, nj)?;
-        if self.initial.v.len() != 6 + nj {
-            return Err(c.bad(
-                "initial.v",
-                format!("{} values", self.initial.v.len()),
-                format!("6 (base) + {nj} joint rates are needed"),
-            ));
-        }
-        c.finite_all("initial.v", &self.initial.v)?;
+        c.velocity("initial.v", &self.initial.v, nj)?;
 
         if self.phases.is_empty() {
             return Err(c.bad("phases", "[]", "a pattern needs at least one phase"));
@@ -625,6 +636,9 @@ impl GaitPattern {
             c.finite_all(&f("target.swing_heel"), &t.swing_heel)?;
             c.finite_all(&f("target.swing_toe"), &t.swing_toe)?;
             c.configuration(&f("target.q"), &t.q, nj)?;
+            if let Some(v) = &t.v {
+                c.velocity(&f("target.v"), v, nj)?;
+            }
             if let Some(mid) = &p.mid {
                 if !(mid.fraction > 0.0 && mid.fraction < 1.0) {
                     return Err(c.bad(
@@ -637,6 +651,9 @@ impl GaitPattern {
                 c.finite_all(&f("mid.swing_heel"), &mid.swing_heel)?;
                 c.finite_all(&f("mid.swing_toe"), &mid.swing_toe)?;
                 c.configuration(&f("mid.q"), &mid.q, nj)?;
+                if let Some(v) = &mid.v {
+                    c.velocity(&f("mid.v"), v, nj)?;
+                }
             }
             for ct in &p.contacts {
                 let d = dist(&t.com, &ct.translation);
@@ -780,10 +797,14 @@ impl GaitPattern {
     pub(crate) fn scale_space_time(&mut self, s: f64, k: f64) {
         let sp = |x: &mut [f64; 3]| x.iter_mut().for_each(|v| *v *= s);
         let sq = |q: &mut Vec<f64>| q[..3].iter_mut().for_each(|v| *v *= s);
+        // Base linear velocity: length / time; angular velocity and joint rates: 1 / time.
+        let sv = |v: &mut Vec<f64>| {
+            for (i, x) in v.iter_mut().enumerate() {
+                *x *= if i < 3 { s / k } else { 1.0 / k };
+            }
+        };
         sq(&mut self.initial.q);
-        for (i, v) in self.initial.v.iter_mut().enumerate() {
-            *v *= if i < 3 { s / k } else { 1.0 / k };
-        }
+        sv(&mut self.initial.v);
         for ph in &mut self.phases {
             ph.duration *= k;
             for ct in &mut ph.contacts {
@@ -794,11 +815,17 @@ impl GaitPattern {
             sp(&mut ph.target.swing_heel);
             sp(&mut ph.target.swing_toe);
             sq(&mut ph.target.q);
+            if let Some(v) = &mut ph.target.v {
+                sv(v);
+            }
             if let Some(mid) = &mut ph.mid {
                 sp(&mut mid.com);
                 sp(&mut mid.swing_heel);
                 sp(&mut mid.swing_toe);
                 sq(&mut mid.q);
+                if let Some(v) = &mut mid.v {
+                    sv(v);
+                }
             }
         }
         self.meta.leg_length *= s;

@@ -35,7 +35,9 @@
 //!   reference is zero in `paper`; in `physical` (`posture_rates`) it is the constant rate from the previous
 //!   knot to the next (`(q_next ⊖ q_prev) / Δt`, from the discrete targets alone; zero at the last node of each
 //!   half cycle): a zero rate brakes every joint towards rest, and the physical knees swung through 36–47°
-//!   where OLI's go through 59–62° (with the knot rates 55–63° over the nine subjects);
+//!   where OLI's go through 59–62° (with the knot rates 55–63° over the nine subjects). Option
+//!   `pattern_rates` (off) shapes that rate with the trial's velocities at the knots (`target.v`, `mid.v`),
+//!   linear between knots and keeping the knot-to-knot mean;
 //! - `joint_limits` (1e3): a quadratic barrier keeping the joint angles inside the model's limits (narrowed by
 //!   `joint_range_deg`: `physical` stops the knees at full extension, where the model allows 20° beyond) and
 //!   the joint rates within `velocity_limit`;
@@ -319,6 +321,15 @@ pub struct ProblemConfig {
     /// less (stance slip 1.0–1.4 cm instead of 2.2–3.5 for eight of nine). Unset: on for `physical`, off for
     /// `paper` (the converged Crocoddyl problem had `x_ref = (q_ref, 0)`).
     pub posture_rates: Option<bool>,
+    /// Take the rate reference of [`ProblemConfig::posture_rates`] from the pattern's knot velocities
+    /// (`target.v`, `mid.v`: the source motion's velocity at each knot), linear in time between knots, instead
+    /// of the constant knot-to-knot rate, and shifted so that its mean over each knot-to-knot segment is still that
+    /// rate (unshifted, the velocities disagree with the knots wherever the trial moves between them, and s01's
+    /// left subtalar ROM fell from 15° to 8°). Only with `posture_rates`. Unset: off. Measured on the nine
+    /// `physical` subjects: right ankle ROM 28 → 33° and hip abduction +1°, but the right knee 57.4 → 56.9°
+    /// (OLI rows within 5°: 7 of 12 instead of 8); with `posture_velocity = 2` and `clearance = 0.02` 9 of 12,
+    /// but the replays slip more (stance slip up to 2.4 cm, s03 not feasible).
+    pub pattern_rates: Option<bool>,
     /// Cost weights.
     pub weights: Weights,
     /// Solver: `box_fddp` (torque limits) or `fddp`.
@@ -353,6 +364,7 @@ impl Default for ProblemConfig {
             clearance: 0.015,
             mid_targets: true,
             posture_rates: None,
+            pattern_rates: None,
             scale_by_leg_length: true,
             com_from_posture: ComFromPosture::Height,
             weights: Weights::default(),
@@ -434,6 +446,11 @@ impl ProblemConfig {
             .unwrap_or(self.preset == Preset::Physical)
     }
 
+    /// Whether [`ProblemConfig::pattern_rates`] is in effect (it shapes the rates of `posture_rates`).
+    pub fn pattern_rates_on(&self) -> bool {
+        self.pattern_rates.unwrap_or(false) && self.posture_rates_on()
+    }
+
     /// Whether the edge barriers of [`ProblemConfig::foot_edges`] are in effect.
     pub fn foot_edges_on(&self) -> bool {
         self.foot_edges.unwrap_or(self.preset == Preset::Physical)
@@ -450,6 +467,7 @@ impl ProblemConfig {
         c.consistent_targets = Some(self.targets_consistent());
         c.foot_edges = Some(self.foot_edges_on());
         c.posture_rates = Some(self.posture_rates_on());
+        c.pattern_rates = Some(self.pattern_rates_on());
         c.terminal_dt = Some(self.terminal_scaled());
         c.weights.posture = Some(self.posture_weight());
         c.weights.posture_base_velocity = Some(self.posture_base_velocity());
@@ -1087,7 +1105,12 @@ pub fn build_gait_problem(
         posture_start: DVector<f64>,
         posture: DVector<f64>,
         mid: Option<(f64, DVector<f64>)>,
+        // Knot velocities of `pattern_rates`.
+        rates: Option<KnotRates>,
     }
+    // Phase start, mid-phase (when the phase has a mid knot), phase end.
+    type KnotRates = (DVector<f64>, Option<DVector<f64>>, DVector<f64>);
+    let pattern_rates = config.pattern_rates_on();
     let mut targets: Vec<PhaseTargets> = Vec::with_capacity(np);
     for (p, ph) in pattern.phases.iter().enumerate() {
         let tg = &ph.target;
@@ -1162,6 +1185,28 @@ pub fn build_gait_problem(
             posture_start: boundary_q[p].clone(),
             posture: boundary_q[p + 1].clone(),
             mid: mid_q[p].clone(),
+            rates: if pattern_rates {
+                let need = |v: Option<&Vec<f64>>, field: String| {
+                    v.map(|v| to_v(v))
+                        .ok_or_else(|| bad(field, "absent".into(), "is needed by pattern_rates"))
+                };
+                let start = if p == 0 {
+                    to_v(&pattern.initial.v)
+                } else {
+                    need(
+                        pattern.phases[p - 1].target.v.as_ref(),
+                        format!("phases[{}].target.v", p - 1),
+                    )?
+                };
+                let mid = match (&ph.mid, &mid_q[p]) {
+                    (Some(mt), Some(_)) => Some(need(mt.v.as_ref(), format!("phases[{p}].mid.v"))?),
+                    _ => None,
+                };
+                let end = need(tg.v.as_ref(), format!("phases[{p}].target.v"))?;
+                Some((start, mid, end))
+            } else {
+                None
+            },
         });
         com_start = com_end;
     }
@@ -1493,7 +1538,20 @@ pub fn build_gait_problem(
         // The last node of each half cycle keeps its zero-rate reference (with its tenfold weight, rates towards
         // the next segment's cut s01's left hip and knee ROM by 5 and 8 degrees).
         if config.posture_rates_on() && !last_of_half {
-            let rate = difference(m, previous, posture) / (span * ph.duration);
+            let mean = difference(m, previous, posture) / (span * ph.duration);
+            let rate = match &tg.rates {
+                // Linear in time from the previous knot's velocity to the next one's, shifted so that its
+                // mean over the segment is still the knot-to-knot rate.
+                Some((v0, vm, v1)) => {
+                    let (a, b, u) = match (&tg.mid, vm) {
+                        (Some((f, _)), Some(vm)) if s < *f => (v0, vm, s / f),
+                        (Some((f, _)), Some(vm)) => (vm, v1, (s - f) / (1.0 - f)),
+                        _ => (v0, v1, s),
+                    };
+                    &mean + a * (0.5 - u) + b * (u - 0.5)
+                }
+                None => mean,
+            };
             xref.rows_mut(m.nq, m.nv).copy_from(&rate);
         }
         c.add(
