@@ -9,11 +9,22 @@ use serde_json::Value;
 use std::path::Path;
 
 fn problem(preset: &str, out: &Path) -> Value {
+    problem_with(preset, out, None)
+}
+
+/// `problem.json` of a one-iteration solve, with the gait file `gait_file` when given.
+fn problem_with(preset: &str, out: &Path, gait_file: Option<&Path>) -> Value {
+    let g = gait_file.map_or_else(
+        || "models/gaits/oli_walk.toml".to_string(),
+        |p| p.display().to_string(),
+    );
     let o = gait(
         &[
             "optimize",
             "--subject",
             "models/subjects/s01.toml",
+            "--gait",
+            &g,
             "--preset",
             preset,
             "--max-iter",
@@ -138,14 +149,18 @@ fn a_bad_joint_range_is_refused_before_solving() {
     }
 }
 
-/// The posture reference's rate rows: in `physical` the constant rate from the previous posture knot to the
-/// node's own (one time span for every joint, no longer than the phase), zero on the last node of each half
-/// cycle; in `paper` zero everywhere (the converged Crocoddyl problem's `x_ref = (q_ref, 0)`).
+/// The posture reference's rate rows: in `physical` (with `pattern_rates = false`) the constant rate from the
+/// previous posture knot to the node's own (one time span for every joint, no longer than the phase), zero on
+/// the last node of each half cycle; in `paper` zero everywhere (the converged Crocoddyl problem's
+/// `x_ref = (q_ref, 0)`).
 #[test]
 fn physical_posture_rates_follow_the_knots_and_paper_keeps_zero() {
     let tmp = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(repo().join("models/gaits/oli_walk.toml")).unwrap();
+    let flat = tmp.path().join("flat.toml");
+    std::fs::write(&flat, format!("{text}\n[problem]\npattern_rates = false\n")).unwrap();
     for preset in ["physical", "paper"] {
-        let p = problem(preset, &tmp.path().join(preset));
+        let p = problem_with(preset, &tmp.path().join(preset), Some(&flat));
         let (nq, nv) = (
             p["nq"].as_u64().unwrap() as usize,
             p["nv"].as_u64().unwrap() as usize,
@@ -259,9 +274,10 @@ fn knot_postures_stay_over_the_trial_com_sideways() {
     }
 }
 
-/// `pattern_rates`: the posture rate reference minus the knot-to-knot rate is, within each knot-to-knot
-/// segment, the pattern's knot velocity difference `v_b − v_a` times a coefficient linear in the node's phase
-/// fraction that is zero halfway through the segment (so the reference keeps the knot-to-knot mean rate).
+/// `pattern_rates` (the physical default): the posture rate reference minus the knot-to-knot rate is, within
+/// each knot-to-knot segment, the pattern's knot velocity difference `v_b − v_a` times a coefficient linear in
+/// the node's phase fraction that is zero halfway through the segment (so the reference keeps the knot-to-knot
+/// mean rate). A pattern without knot velocities is refused before solving, naming the field.
 #[test]
 fn pattern_rates_shape_the_knot_rate_with_the_knot_velocities() {
     use gait_optimizer::gait::pattern::GaitPattern;
@@ -269,31 +285,12 @@ fn pattern_rates_shape_the_knot_rate_with_the_knot_velocities() {
     let path = repo().join("models/gaits/oli_walk.toml");
     let text = std::fs::read_to_string(&path).unwrap();
     let pattern = GaitPattern::load(&path).unwrap();
-    let g = tmp.path().join("rates.toml");
-    std::fs::write(&g, format!("{text}\n[problem]\npattern_rates = true\n")).unwrap();
-    let read = |out: &Path, gait_file: &Path| -> Value {
-        let o = gait(
-            &[
-                "optimize",
-                "--subject",
-                "models/subjects/s01.toml",
-                "--gait",
-                &gait_file.display().to_string(),
-                "--preset",
-                "physical",
-                "--max-iter",
-                "1",
-                "-q",
-                "--out",
-                &out.display().to_string(),
-            ],
-            &repo(),
-        );
-        assert!(!o.status.success());
-        serde_json::from_slice(&std::fs::read(out.join("problem.json")).unwrap()).unwrap()
-    };
-    let base = read(&tmp.path().join("base"), &path);
-    let shaped = read(&tmp.path().join("shaped"), &g);
+    let g = tmp.path().join("flat.toml");
+    std::fs::write(&g, format!("{text}\n[problem]\npattern_rates = false\n")).unwrap();
+    let base = problem_with("physical", &tmp.path().join("base"), Some(&g));
+    assert_eq!(base["config"]["pattern_rates"], false);
+    // The physical default.
+    let shaped = problem("physical", &tmp.path().join("shaped"));
     assert_eq!(shaped["config"]["pattern_rates"], true);
     let nq = base["nq"].as_u64().unwrap() as usize;
     let names: Vec<String> = base["joint_names"]
@@ -389,4 +386,36 @@ fn pattern_rates_shape_the_knot_rate_with_the_knot_velocities() {
         );
     }
     assert!(checked > nb.len() / 2, "{checked} nodes checked");
+
+    // Knot velocities removed (every `v` line but the initial state's).
+    let mut seen = false;
+    let stripped: String = text
+        .lines()
+        .filter(|l| {
+            let v = l.starts_with("v = [");
+            let keep = !v || !seen;
+            seen |= v;
+            keep
+        })
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let old = tmp.path().join("old.toml");
+    std::fs::write(&old, stripped).unwrap();
+    let out = tmp.path().join("never");
+    let o = gait(
+        &[
+            "optimize",
+            "--subject",
+            "models/subjects/s01.toml",
+            "--gait",
+            &old.display().to_string(),
+            "--preset",
+            "physical",
+            "--out",
+            &out.display().to_string(),
+        ],
+        &repo(),
+    );
+    assert_clean_failure(&o, &["old.toml", "phases[0].mid.v", "pattern_rates"]);
+    assert!(!out.exists());
 }

@@ -21,7 +21,8 @@
 //!   phase-end targets interpolated the same way (start: the previous phase's target of the same foot, or the
 //!   point's position in the previous phase-end posture);
 //! - `ground_<point>` (50e3): a quadratic barrier `z ≥ 0` on every heel and toe point not in contact (both feet);
-//!   for the swing toe in the flexing phase `z ≥ clearance` (1.5 cm, ramped in over the phase's first quarter):
+//!   for the swing toe in the flexing phase `z ≥ clearance` (1.5 cm, `physical` 2 cm, ramped in over the phase's
+//!   first quarter):
 //!   the phase-end targets alone let the toe skim the floor at mid-swing;
 //! - `toe_velocity` (1e5): the swing toe's linear velocity at the last node of each half cycle (phases 4 and 8),
 //!   so that the foot lands at rest;
@@ -35,9 +36,9 @@
 //!   reference is zero in `paper`; in `physical` (`posture_rates`) it is the constant rate from the previous
 //!   knot to the next (`(q_next ⊖ q_prev) / Δt`, from the discrete targets alone; zero at the last node of each
 //!   half cycle): a zero rate brakes every joint towards rest, and the physical knees swung through 36–47°
-//!   where OLI's go through 59–62° (with the knot rates 55–63° over the nine subjects). Option
-//!   `pattern_rates` (off) shapes that rate with the trial's velocities at the knots (`target.v`, `mid.v`),
-//!   linear between knots and keeping the knot-to-knot mean;
+//!   where OLI's go through 59–62° (with the knot rates 55–63° over the nine subjects). In `physical`
+//!   (`pattern_rates`) that rate is shaped by the trial's velocities at the knots (`target.v`, `mid.v`), linear
+//!   between knots and keeping the knot-to-knot mean: the right ankle's ROM goes from 28° to 32.5°;
 //! - `joint_limits` (1e3): a quadratic barrier keeping the joint angles inside the model's limits (narrowed by
 //!   `joint_range_deg`: `physical` stops the knees at full extension, where the model allows 20° beyond) and
 //!   the joint rates within `velocity_limit`;
@@ -301,7 +302,9 @@ pub struct ProblemConfig {
     /// `paper`.
     pub joint_range_deg: Option<std::collections::BTreeMap<String, [f64; 2]>>,
     /// Smallest height of the swing toe above the floor in the flexing phase (m; the ground barrier's bound).
-    pub clearance: f64,
+    /// Unset: 1.5 cm for `paper`, 2 cm for `physical` (with `pattern_rates` the swing ankle plantarflexes more
+    /// after toe off and, at 1.5 cm, the nine plans cleared 1.11–1.28 cm, at 2 cm 1.49–1.68 cm).
+    pub clearance: Option<f64>,
     /// Scale the pattern's positions by the subject model's leg length (hip centre above the sole, neutral
     /// pose) instead of its stature.
     pub scale_by_leg_length: bool,
@@ -325,10 +328,11 @@ pub struct ProblemConfig {
     /// (`target.v`, `mid.v`: the source motion's velocity at each knot), linear in time between knots, instead
     /// of the constant knot-to-knot rate, and shifted so that its mean over each knot-to-knot segment is still that
     /// rate (unshifted, the velocities disagree with the knots wherever the trial moves between them, and s01's
-    /// left subtalar ROM fell from 15° to 8°). Only with `posture_rates`. Unset: off. Measured on the nine
-    /// `physical` subjects: right ankle ROM 28 → 33° and hip abduction +1°, but the right knee 57.4 → 56.9°
-    /// (OLI rows within 5°: 7 of 12 instead of 8); with `posture_velocity = 2` and `clearance = 0.02` 9 of 12,
-    /// but the replays slip more (stance slip up to 2.4 cm, s03 not feasible).
+    /// left subtalar ROM fell from 15° to 8°). Only with `posture_rates`. Unset: on for `physical` (a pattern
+    /// without knot velocities is refused: extract it again or set `pattern_rates = false`). Nine `physical`
+    /// subjects, with `clearance` 2 cm: right ankle ROM 28.1 → 32.5° (the paper's reference 34°), hip abduction
+    /// 14.5/15.4 → 16.1/15.9°, the other Table I rows within 1°, replays feasible 9/9; with `posture_velocity = 2`
+    /// hip abduction R 17.0° but stance slip up to 2.4 cm (s03 not feasible).
     pub pattern_rates: Option<bool>,
     /// Cost weights.
     pub weights: Weights,
@@ -361,7 +365,7 @@ impl Default for ProblemConfig {
             limit_smoothing: None,
             velocity_limit: 20.0,
             joint_range_deg: None,
-            clearance: 0.015,
+            clearance: None,
             mid_targets: true,
             posture_rates: None,
             pattern_rates: None,
@@ -448,7 +452,17 @@ impl ProblemConfig {
 
     /// Whether [`ProblemConfig::pattern_rates`] is in effect (it shapes the rates of `posture_rates`).
     pub fn pattern_rates_on(&self) -> bool {
-        self.pattern_rates.unwrap_or(false) && self.posture_rates_on()
+        self.pattern_rates
+            .unwrap_or(self.preset == Preset::Physical)
+            && self.posture_rates_on()
+    }
+
+    /// The swing toe's clearance bound in effect ([`ProblemConfig::clearance`]).
+    pub fn clearance_bound(&self) -> f64 {
+        self.clearance.unwrap_or(match self.preset {
+            Preset::Paper => 0.015,
+            Preset::Physical => 0.02,
+        })
     }
 
     /// Whether the edge barriers of [`ProblemConfig::foot_edges`] are in effect.
@@ -468,6 +482,7 @@ impl ProblemConfig {
         c.foot_edges = Some(self.foot_edges_on());
         c.posture_rates = Some(self.posture_rates_on());
         c.pattern_rates = Some(self.pattern_rates_on());
+        c.clearance = Some(self.clearance_bound());
         c.terminal_dt = Some(self.terminal_scaled());
         c.weights.posture = Some(self.posture_weight());
         c.weights.posture_base_velocity = Some(self.posture_base_velocity());
@@ -557,10 +572,10 @@ impl ProblemConfig {
                 "needs at least 3",
             ));
         }
-        if !(self.clearance >= 0.0 && self.clearance < 0.2) {
+        if !(self.clearance_bound() >= 0.0 && self.clearance_bound() < 0.2) {
             return Err(bad(
                 "problem.clearance",
-                self.clearance.to_string(),
+                self.clearance_bound().to_string(),
                 "must be in [0, 0.2) m",
             ));
         }
@@ -1188,7 +1203,13 @@ pub fn build_gait_problem(
             rates: if pattern_rates {
                 let need = |v: Option<&Vec<f64>>, field: String| {
                     v.map(|v| to_v(v))
-                        .ok_or_else(|| bad(field, "absent".into(), "is needed by pattern_rates"))
+                        .ok_or_else(|| {
+                            bad(
+                                field,
+                                "absent".into(),
+                                "is needed by pattern_rates (extract the pattern again, or set pattern_rates = false in [problem])",
+                            )
+                        })
                 };
                 let start = if p == 0 {
                     to_v(&pattern.initial.v)
@@ -1335,7 +1356,7 @@ pub fn build_gait_problem(
                 && name.starts_with("toe")
                 && name.ends_with(ph.swing.suffix())
             {
-                config.clearance * (4.0 * s).min(1.0)
+                config.clearance_bound() * (4.0 * s).min(1.0)
             } else {
                 0.0
             };
