@@ -172,22 +172,41 @@ fn info_and_scale() {
     let o = gait(&["pattern", "info", "no/such/pattern.toml"], &repo());
     assert_clean_failure(&o, &["no/such/pattern.toml"]);
     let text = std::fs::read_to_string(repo().join("models/gaits/oli_walk.toml")).unwrap();
+    // The pattern with the `nth` line that starts with `key = ` replaced by `key = value`, written to `name`;
+    // `gait pattern info` on it must fail naming `needles`.
+    let refused = |name: &str, key: &str, nth: usize, value: &str, needles: &[&str]| {
+        let at = text
+            .match_indices(&format!("\n{key} = "))
+            .nth(nth)
+            .unwrap()
+            .0
+            + 1;
+        let eol = at + text[at..].find('\n').unwrap();
+        let bad = tmp.path().join(name);
+        std::fs::write(
+            &bad,
+            format!("{}{key} = {value}{}", &text[..at], &text[eol..]),
+        )
+        .unwrap();
+        let o = gait(&["pattern", "info", bad.to_str().unwrap()], &repo());
+        assert_clean_failure(&o, needles);
+    };
     // The second phase's duration set to 0.
-    let at = text.match_indices("\nduration = ").nth(1).unwrap().0 + 1;
-    let eol = at + text[at..].find('\n').unwrap();
-    let broken = format!("{}duration = 0.0{}", &text[..at], &text[eol..]);
-    let bad = tmp.path().join("broken.toml");
-    std::fs::write(&bad, broken).unwrap();
-    let o = gait(&["pattern", "info", bad.to_str().unwrap()], &repo());
-    assert_clean_failure(&o, &["broken.toml", "phases[1].duration", "positive"]);
-    // The first phase-end velocity cut to three values.
-    let at = text.match_indices("\nv = [").nth(1).unwrap().0 + 1;
-    let eol = at + text[at..].find('\n').unwrap();
-    let short = format!("{}v = [0.0, 0.0, 0.0]{}", &text[..at], &text[eol..]);
-    let bad_v = tmp.path().join("short_v.toml");
-    std::fs::write(&bad_v, short).unwrap();
-    let o = gait(&["pattern", "info", bad_v.to_str().unwrap()], &repo());
-    assert_clean_failure(&o, &["short_v.toml", "phases[0].target.v", "3 values"]);
+    refused(
+        "broken.toml",
+        "duration",
+        1,
+        "0.0",
+        &["broken.toml", "phases[1].duration", "positive"],
+    );
+    // The first phase-end velocity (the second `v`, after the initial state's) cut to three values.
+    refused(
+        "short_v.toml",
+        "v",
+        1,
+        "[0.0, 0.0, 0.0]",
+        &["short_v.toml", "phases[0].target.v", "3 values"],
+    );
     let bad_subject = tmp.path().join("subject.toml");
     std::fs::write(
         &bad_subject,

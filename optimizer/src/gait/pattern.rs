@@ -225,7 +225,7 @@ pub struct Target {
     /// the base orientation and the joint angles).
     pub q: Vec<f64>,
     /// Velocity of the source motion at the phase end, `[v ω (pelvis frame), joint rates…]`: the rate
-    /// reference of the posture residual under `posture_rates = "pattern"` (absent in older patterns).
+    /// reference of the posture residual under the problem option `pattern_rates` (absent in older patterns).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub v: Option<Vec<f64>>,
 }

@@ -1120,11 +1120,9 @@ pub fn build_gait_problem(
         posture_start: DVector<f64>,
         posture: DVector<f64>,
         mid: Option<(f64, DVector<f64>)>,
-        // Knot velocities of `pattern_rates`.
-        rates: Option<KnotRates>,
+        // Velocities of `pattern_rates` at the phase's knots: start, mid-phase (when `mid` is set), end.
+        rates: Option<Vec<DVector<f64>>>,
     }
-    // Phase start, mid-phase (when the phase has a mid knot), phase end.
-    type KnotRates = (DVector<f64>, Option<DVector<f64>>, DVector<f64>);
     let pattern_rates = config.pattern_rates_on();
     let mut targets: Vec<PhaseTargets> = Vec::with_capacity(np);
     for (p, ph) in pattern.phases.iter().enumerate() {
@@ -1211,20 +1209,19 @@ pub fn build_gait_problem(
                             )
                         })
                 };
-                let start = if p == 0 {
+                let mut knots = vec![if p == 0 {
                     to_v(&pattern.initial.v)
                 } else {
                     need(
                         pattern.phases[p - 1].target.v.as_ref(),
                         format!("phases[{}].target.v", p - 1),
                     )?
-                };
-                let mid = match (&ph.mid, &mid_q[p]) {
-                    (Some(mt), Some(_)) => Some(need(mt.v.as_ref(), format!("phases[{p}].mid.v"))?),
-                    _ => None,
-                };
-                let end = need(tg.v.as_ref(), format!("phases[{p}].target.v"))?;
-                Some((start, mid, end))
+                }];
+                if let (Some(mt), Some(_)) = (&ph.mid, &mid_q[p]) {
+                    knots.push(need(mt.v.as_ref(), format!("phases[{p}].mid.v"))?);
+                }
+                knots.push(need(tg.v.as_ref(), format!("phases[{p}].target.v"))?);
+                Some(knots)
             } else {
                 None
             },
@@ -1550,10 +1547,12 @@ pub fn build_gait_problem(
             }
         }
         // The posture target is the next knot: the mid-phase posture in the first part of the phase.
-        let (previous, posture, span) = match &tg.mid {
-            Some((f, q)) if s < *f => (&tg.posture_start, q, *f),
-            Some((f, q)) => (q, &tg.posture, 1.0 - *f),
-            None => (&tg.posture_start, &tg.posture, 1.0),
+        // The knot-to-knot segment the node is in: its index among the phase's segments, its knots, where it
+        // starts and how long it is (fractions of the phase).
+        let (segment, previous, posture, from, span) = match &tg.mid {
+            Some((f, q)) if s < *f => (0, &tg.posture_start, q, 0.0, *f),
+            Some((f, q)) => (1, q, &tg.posture, *f, 1.0 - *f),
+            None => (0, &tg.posture_start, &tg.posture, 0.0, 1.0),
         };
         xref.rows_mut(0, m.nq).copy_from(posture);
         // The last node of each half cycle keeps its zero-rate reference (with its tenfold weight, rates towards
@@ -1563,12 +1562,9 @@ pub fn build_gait_problem(
             let rate = match &tg.rates {
                 // Linear in time from the previous knot's velocity to the next one's, shifted so that its
                 // mean over the segment is still the knot-to-knot rate.
-                Some((v0, vm, v1)) => {
-                    let (a, b, u) = match (&tg.mid, vm) {
-                        (Some((f, _)), Some(vm)) if s < *f => (v0, vm, s / f),
-                        (Some((f, _)), Some(vm)) => (vm, v1, (s - f) / (1.0 - f)),
-                        _ => (v0, v1, s),
-                    };
+                Some(knots) => {
+                    let (a, b) = (&knots[segment], &knots[segment + 1]);
+                    let u = (s - from) / span;
                     &mean + a * (0.5 - u) + b * (u - 0.5)
                 }
                 None => mean,
