@@ -27,6 +27,13 @@ fn optimize(extra: &[&str], out: &Path) -> std::process::Output {
     gait(&args, &repo())
 }
 
+/// The pattern text with its first `com = [...]` line (phase 1's target) set to `com = value`.
+fn first_com(s: &str, value: &str) -> String {
+    let at = s.find("\ncom = [").unwrap() + 1;
+    let eol = at + s[at..].find('\n').unwrap();
+    format!("{}com = {value}{}", &s[..at], &s[eol..])
+}
+
 #[test]
 fn bad_input_fails_before_solving_and_writes_nothing() {
     let tmp = tempfile::tempdir().unwrap();
@@ -49,20 +56,12 @@ fn bad_input_fails_before_solving_and_writes_nothing() {
     assert_clean_failure(&optimize(&["--gait", &g], &out), &["neg.toml", "duration"]);
     // NaN in a target.
     let g = bad_pattern(tmp.path(), "nan.toml", |s| {
-        s.replacen(
-            "com = [-0.201477, 0.081151, 0.88724]",
-            "com = [nan, 0.081151, 0.88724]",
-            1,
-        )
+        first_com(&s, "[nan, 0.08, 0.88]")
     });
     assert_clean_failure(&optimize(&["--gait", &g], &out), &["nan.toml", "com"]);
     // A target out of reach: the CoM 3 m above the floor.
     let g = bad_pattern(tmp.path(), "far.toml", |s| {
-        s.replacen(
-            "com = [-0.201477, 0.081151, 0.88724]",
-            "com = [-0.201477, 0.081151, 3.0]",
-            1,
-        )
+        first_com(&s, "[-0.2, 0.08, 3.0]")
     });
     assert_clean_failure(
         &optimize(&["--gait", &g], &out),

@@ -166,6 +166,17 @@ fn info_and_scale() {
                 );
             }
         }
+        // Joint peaks: where and the angle unchanged, the rate × 1 / k.
+        for (x, y) in a.phases.iter().zip(&b.phases) {
+            let (pa, pb) = (x.peaks.as_ref().unwrap(), y.peaks.as_ref().unwrap());
+            assert_eq!((&pa.at, &pa.q), (&pb.at, &pb.q));
+            for (va, vb) in pa.v.iter().zip(&pb.v) {
+                assert!(
+                    (vb - va / k).abs() < 1e-12 * (1.0 + va.abs()),
+                    "{va} → {vb}"
+                );
+            }
+        }
     }
 
     // Bad inputs: a missing file, a broken pattern, a bad subject; nothing written.
@@ -207,6 +218,21 @@ fn info_and_scale() {
         "[0.0, 0.0, 0.0]",
         &["short_v.toml", "phases[0].target.v", "3 values"],
     );
+    // The first phase's joint peaks: one value, or one outside (0, 1).
+    refused(
+        "short_at.toml",
+        "at",
+        0,
+        "[0.5]",
+        &["short_at.toml", "phases[0].peaks.at", "1 values"],
+    );
+    refused(
+        "bad_at.toml",
+        "at",
+        0,
+        &format!("[1.5{}]", ", 0.5".repeat(35)),
+        &["bad_at.toml", "phases[0].peaks.at[0]", "1.5", "(0, 1)"],
+    );
     let bad_subject = tmp.path().join("subject.toml");
     std::fs::write(
         &bad_subject,
@@ -230,10 +256,57 @@ fn info_and_scale() {
     assert_eq!(
         dir_names(tmp.path()),
         vec![
+            "bad_at.toml",
             "broken.toml",
             "s09_walk.toml",
+            "short_at.toml",
             "short_v.toml",
             "subject.toml"
         ]
     );
+}
+
+/// Each joint's peak in the committed pattern is, within its phase's middle 80 %, at least as far from the
+/// straight line between the joint's phase-start and phase-end angles as the angle halfway through the phase
+/// (the mid-phase knot); on that line for a joint that does not move.
+#[test]
+fn joint_peaks_are_farthest_from_the_phase_chord() {
+    use gait_optimizer::gait::pattern::GaitPattern;
+    let p = GaitPattern::load(&repo().join("models/gaits/oli_walk.toml")).unwrap();
+    let nj = p.joint_names.len();
+    let mut beyond = 0;
+    for (k, ph) in p.phases.iter().enumerate() {
+        let start = if k == 0 {
+            &p.initial.q
+        } else {
+            &p.phases[k - 1].target.q
+        };
+        let (end, mid, pk) = (
+            &ph.target.q,
+            ph.mid.as_ref().unwrap(),
+            ph.peaks.as_ref().unwrap(),
+        );
+        assert_eq!(mid.fraction, 0.5);
+        for j in 0..nj {
+            let line = |u: f64| start[7 + j] + (end[7 + j] - start[7 + j]) * u;
+            let at = pk.at[j];
+            assert!(
+                (0.1 - 1e-6..=0.9 + 1e-6).contains(&at),
+                "phase {k} {}: at {at}",
+                p.joint_names[j]
+            );
+            let (dp, dm) = ((pk.q[j] - line(at)).abs(), (mid.q[7 + j] - line(0.5)).abs());
+            // Figures rounded to 1e-6.
+            assert!(
+                dp >= dm - 5e-6,
+                "phase {k} {}: peak {dp} < mid {dm}",
+                p.joint_names[j]
+            );
+            if dp > dm + 0.01 {
+                beyond += 1;
+            }
+        }
+    }
+    // Not every peak is at the midpoint: many lie more than 0.01 rad farther out.
+    assert!(beyond > 30, "{beyond} peaks beyond the mid-phase knot");
 }

@@ -158,7 +158,11 @@ fn physical_posture_rates_follow_the_knots_and_paper_keeps_zero() {
     let tmp = tempfile::tempdir().unwrap();
     let text = std::fs::read_to_string(repo().join("models/gaits/oli_walk.toml")).unwrap();
     let flat = tmp.path().join("flat.toml");
-    std::fs::write(&flat, format!("{text}\n[problem]\npattern_rates = false\n")).unwrap();
+    std::fs::write(
+        &flat,
+        format!("{text}\n[problem]\npattern_rates = false\njoint_peaks = false\n"),
+    )
+    .unwrap();
     for preset in ["physical", "paper"] {
         let p = problem_with(preset, &tmp.path().join(preset), Some(&flat));
         let (nq, nv) = (
@@ -285,12 +289,19 @@ fn pattern_rates_shape_the_knot_rate_with_the_knot_velocities() {
     let path = repo().join("models/gaits/oli_walk.toml");
     let text = std::fs::read_to_string(&path).unwrap();
     let pattern = GaitPattern::load(&path).unwrap();
+    // Mid-phase knots for every joint (`joint_peaks` off) in both.
     let g = tmp.path().join("flat.toml");
-    std::fs::write(&g, format!("{text}\n[problem]\npattern_rates = false\n")).unwrap();
+    std::fs::write(
+        &g,
+        format!("{text}\n[problem]\npattern_rates = false\njoint_peaks = false\n"),
+    )
+    .unwrap();
     let base = problem_with("physical", &tmp.path().join("base"), Some(&g));
     assert_eq!(base["config"]["pattern_rates"], false);
     // The physical default.
-    let shaped = problem("physical", &tmp.path().join("shaped"));
+    let g = tmp.path().join("mid.toml");
+    std::fs::write(&g, format!("{text}\n[problem]\njoint_peaks = false\n")).unwrap();
+    let shaped = problem_with("physical", &tmp.path().join("shaped"), Some(&g));
     assert_eq!(shaped["config"]["pattern_rates"], true);
     let nq = base["nq"].as_u64().unwrap() as usize;
     let names: Vec<String> = base["joint_names"]
@@ -387,9 +398,9 @@ fn pattern_rates_shape_the_knot_rate_with_the_knot_velocities() {
     }
     assert!(checked > nb.len() / 2, "{checked} nodes checked");
 
-    // Knot velocities removed (every `v` line but the initial state's).
+    // Knot velocities removed (every `v` line but the initial state's; the peaks too).
     let mut seen = false;
-    let stripped: String = text
+    let stripped: String = without_peaks(&text)
         .lines()
         .filter(|l| {
             let v = l.starts_with("v = [");
@@ -400,7 +411,11 @@ fn pattern_rates_shape_the_knot_rate_with_the_knot_velocities() {
         .map(|l| format!("{l}\n"))
         .collect();
     let old = tmp.path().join("old.toml");
-    std::fs::write(&old, stripped).unwrap();
+    std::fs::write(
+        &old,
+        format!("{stripped}\n[problem]\njoint_peaks = false\n"),
+    )
+    .unwrap();
     let out = tmp.path().join("never");
     let o = gait(
         &[
@@ -417,5 +432,131 @@ fn pattern_rates_shape_the_knot_rate_with_the_knot_velocities() {
         &repo(),
     );
     assert_clean_failure(&o, &["old.toml", "phases[0].mid.v", "pattern_rates"]);
+    assert!(!out.exists());
+}
+
+/// A pattern file without its `[phases.peaks]` tables (each runs to the next blank line).
+fn without_peaks(text: &str) -> String {
+    let mut out = String::new();
+    let mut skip = false;
+    for l in text.lines() {
+        if l == "[phases.peaks]" {
+            skip = true;
+        } else if l.is_empty() {
+            skip = false;
+        }
+        if !skip {
+            out.push_str(l);
+            out.push('\n');
+        }
+    }
+    out
+}
+
+/// `joint_peaks` (the physical default): each joint's posture reference in a phase is its peak angle
+/// (`phases.peaks.q`, the pattern's figure exactly) up to its own peak instant, then the phase-end angle; with
+/// knot rates (`pattern_rates = false`) its rate reference is the segment's difference over the segment's time,
+/// the segments being the joint's own. A pattern without peaks is refused before solving, naming the field.
+#[test]
+fn joint_peaks_give_each_joint_its_own_knot() {
+    use gait_optimizer::gait::pattern::GaitPattern;
+    let tmp = tempfile::tempdir().unwrap();
+    let path = repo().join("models/gaits/oli_walk.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let pattern = GaitPattern::load(&path).unwrap();
+    let g = tmp.path().join("knot_rates.toml");
+    std::fs::write(&g, format!("{text}\n[problem]\npattern_rates = false\n")).unwrap();
+    let p = problem_with("physical", &tmp.path().join("peaks"), Some(&g));
+    assert_eq!(p["config"]["joint_peaks"], true);
+    // The phase-end postures: the last node's reference of each phase with mid-phase knots (a joint's peak
+    // can come after a short phase's last node).
+    let g = tmp.path().join("mid.toml");
+    std::fs::write(&g, format!("{text}\n[problem]\njoint_peaks = false\n")).unwrap();
+    let mid = problem_with("physical", &tmp.path().join("mid"), Some(&g));
+    let nq = p["nq"].as_u64().unwrap() as usize;
+    let names: Vec<String> = p["joint_names"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n.as_str().unwrap().to_string())
+        .collect();
+    let nodes = p["nodes"].as_array().unwrap();
+    let reference = |n: &Value| -> Vec<f64> {
+        cost(n, "posture").unwrap()["residual"]["reference"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect()
+    };
+    let x0: Vec<f64> = p["x0"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let mut start = x0[..nq].to_vec();
+    let (mut before, mut after) = (0, 0);
+    for (k, ph) in pattern.phases.iter().enumerate() {
+        let pk = ph.peaks.as_ref().unwrap();
+        let idx: Vec<usize> = (0..nodes.len())
+            .filter(|&i| nodes[i]["phase"] == k + 1 && !nodes[i]["terminal"].as_bool().unwrap())
+            .collect();
+        let n = idx.len() as f64;
+        let time: f64 = idx.iter().map(|&i| nodes[i]["dt"].as_f64().unwrap()).sum();
+        let end = reference(&mid["nodes"][*idx.last().unwrap()])[..nq].to_vec();
+        for (i, &node) in idx.iter().enumerate() {
+            let x = reference(&nodes[node]);
+            let last_of_half = cost(&nodes[node], "posture").unwrap()["weight"] == 10.0;
+            let s = i as f64 / n;
+            for (j, name) in names.iter().enumerate() {
+                let pj = pattern.joint_names.iter().position(|m| m == name).unwrap();
+                let (at, peak) = (pk.at[pj], pk.q[pj]);
+                let (q, rate) = (x[7 + j], x[nq + 6 + j]);
+                let (a, b, span) = if s < at {
+                    before += 1;
+                    (start[7 + j], peak, at)
+                } else {
+                    after += 1;
+                    (peak, end[7 + j], 1.0 - at)
+                };
+                assert_eq!(q, b, "node {node} {name}: s {s} at {at}");
+                let want = if last_of_half {
+                    0.0
+                } else {
+                    (b - a) / (span * time)
+                };
+                assert!(
+                    (rate - want).abs() < 1e-9 * (1.0 + want.abs()),
+                    "node {node} {name}: rate {rate} want {want}"
+                );
+            }
+        }
+        start = end;
+    }
+    assert!(
+        before > 500 && after > 500,
+        "{before} before, {after} after"
+    );
+
+    // A pattern without peaks under the physical default.
+    let old = tmp.path().join("old.toml");
+    std::fs::write(&old, without_peaks(&text)).unwrap();
+    let out = tmp.path().join("never");
+    let o = gait(
+        &[
+            "optimize",
+            "--subject",
+            "models/subjects/s01.toml",
+            "--gait",
+            &old.display().to_string(),
+            "--preset",
+            "physical",
+            "--out",
+            &out.display().to_string(),
+        ],
+        &repo(),
+    );
+    assert_clean_failure(&o, &["old.toml", "phases[0].peaks", "joint_peaks"]);
     assert!(!out.exists());
 }

@@ -58,9 +58,9 @@ pub struct ExtractArgs {
     /// Credit lines (repeatable; default: the LAAS model and the OLI trial).
     #[arg(long = "credit")]
     pub credits: Vec<String>,
-    /// Low-pass cut-off of the IK (Hz).
-    #[arg(long, default_value_t = 6.0)]
-    pub ik_cutoff: f64,
+    /// Low-pass cut-off of the IK (Hz); default: Winter's residual analysis of the trial's joint angles.
+    #[arg(long)]
+    pub ik_cutoff: Option<f64>,
     /// IK frames before this time (s) are dropped (the OLI IK glitches before 0.035 s).
     #[arg(long, default_value_t = 0.035)]
     pub ik_start: f64,

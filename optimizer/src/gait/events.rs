@@ -545,6 +545,55 @@ pub fn lowpass_zero_phase(x: &[f64], cutoff: f64, rate: f64) -> Vec<f64> {
     y[pad..pad + n].to_vec()
 }
 
+/// The cut-off (Hz) of [`lowpass_zero_phase`] that Winter's residual analysis picks for an evenly sampled signal
+/// (D. A. Winter, *Biomechanics and Motor Control of Human Movement*, 4th ed., 2009, Sec. 3.4.4.3): the RMS
+/// residual `R(f)` between the signal and its filtered version on a 0.5 Hz grid; a straight line fitted to
+/// `R` over the high cut-offs `[rate/8, rate/5]`, where what the filter removes is noise alone, has the noise's
+/// RMS as its intercept; the cut-off is the lowest one at which `R` has fallen to it (signal and noise
+/// distorted alike). `None` for a signal with no noise line to fit (too short, flat, or residuals that never
+/// fall to the intercept).
+pub fn residual_cutoff(x: &[f64], rate: f64) -> Option<f64> {
+    if x.len() < 16 || !(rate > 0.0) {
+        return None;
+    }
+    let grid: Vec<f64> = (1..)
+        .map(|i| 0.5 * i as f64)
+        .take_while(|f| *f <= rate / 5.0)
+        .collect();
+    let residual: Vec<f64> = grid
+        .iter()
+        .map(|&f| {
+            let y = lowpass_zero_phase(x, f, rate);
+            let ss: f64 = x.iter().zip(&y).map(|(a, b)| (a - b) * (a - b)).sum();
+            (ss / x.len() as f64).sqrt()
+        })
+        .collect();
+    let (f, r): (Vec<f64>, Vec<f64>) = grid
+        .iter()
+        .zip(&residual)
+        .filter(|(f, _)| **f >= rate / 8.0)
+        .map(|(f, r)| (*f, *r))
+        .unzip();
+    if f.len() < 2 {
+        return None;
+    }
+    let n = f.len() as f64;
+    let (mf, mr) = (f.iter().sum::<f64>() / n, r.iter().sum::<f64>() / n);
+    let sff: f64 = f.iter().map(|x| (x - mf) * (x - mf)).sum();
+    let sfr: f64 = f.iter().zip(&r).map(|(x, y)| (x - mf) * (y - mr)).sum();
+    let intercept = mr - sfr / sff * mf;
+    // Rounding leaves a constant signal a residual of 1e-17: no noise line.
+    let mean = x.iter().sum::<f64>() / x.len() as f64;
+    let spread = (x.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / x.len() as f64).sqrt();
+    if !(spread > 1e-12 * (1.0 + mean.abs()) && intercept > 1e-9 * spread) {
+        return None;
+    }
+    grid.iter()
+        .zip(&residual)
+        .find(|(_, r)| **r <= intercept)
+        .map(|(f, _)| *f)
+}
+
 /// Central differences (one-sided at the ends) of evenly sampled `x` with step `dt`.
 pub fn derivative(x: &[f64], dt: f64) -> Vec<f64> {
     let n = x.len();
@@ -861,6 +910,39 @@ mod tests {
             let tol = if (25..75).contains(&i) { 1e-5 } else { 5e-4 };
             assert!((a - b).abs() < tol, "{i}: {a} {b}");
         }
+    }
+
+    /// Residual analysis: a slow signal plus a component at `f` Hz, plus uniform noise of half-width `noise`
+    /// (a fixed linear congruential sequence), 2 s at 200 Hz.
+    fn noisy(f: f64, noise: f64) -> Vec<f64> {
+        let mut seed: u64 = 12345;
+        (0..400)
+            .map(|i| {
+                let t = i as f64 / 200.0;
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                let u = (seed >> 11) as f64 / (1u64 << 53) as f64;
+                let w = 2.0 * std::f64::consts::PI;
+                (w * t).sin() + 0.3 * (w * f * t).sin() + noise * (2.0 * u - 1.0)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn residual_cutoff_follows_the_signal_and_the_noise() {
+        let cut = |f, noise| residual_cutoff(&noisy(f, noise), 200.0).unwrap();
+        let (slow, fast) = (cut(3.0, 0.02), cut(9.0, 0.02));
+        let loud = cut(9.0, 0.1);
+        // Above the signal's content, below the noise line's range (25–40 Hz).
+        assert!(slow > 3.0 && slow < 20.0, "{slow}");
+        assert!(fast > 9.0 && fast < 25.0, "{fast}");
+        // Faster content keeps more; more noise keeps less.
+        assert!(fast > slow + 2.0, "{slow} {fast}");
+        assert!(loud < fast, "{loud} {fast}");
+        // No noise line in a constant or a short signal.
+        assert_eq!(residual_cutoff(&[0.2; 400], 200.0), None);
+        assert_eq!(residual_cutoff(&noisy(3.0, 0.02)[..10], 200.0), None);
     }
 
     #[test]

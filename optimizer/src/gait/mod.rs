@@ -36,7 +36,9 @@
 //!    and never below the floor; a swing point that is in contact in the next phase (the heel at the end of
 //!    `landing_heel`, heel and toe at the end of `landing_toes`) is put on the floor. The same figures halfway
 //!    through each phase are kept as `mid` (not in the paper: the phase-end postures alone span 10–20° less
-//!    than the trial's knee and hip ranges).
+//!    than the trial's knee and hip ranges), and each joint's peak within each phase as `peaks` (the instant
+//!    its angle is farthest from the line between its phase-start and phase-end angles, the angle and the
+//!    rate there).
 //!
 //! Figures are rounded to 10⁻⁶ (m, s, rad, m/s, rad/s) and quaternions to 10⁻⁹.
 
@@ -64,8 +66,8 @@ use events::{
     EventError, EventKind, EventParams, EventTable, Side, detect_trc_events, lowpass_zero_phase,
 };
 use pattern::{
-    ContactPlacement, FORMAT_VERSION, GaitPattern, InitialState, Meta, MidTarget, PatternError,
-    Phase, PhaseKind, Summary, Target,
+    ContactPlacement, FORMAT_VERSION, GaitPattern, InitialState, JointPeaks, Meta, MidTarget,
+    PatternError, Phase, PhaseKind, Summary, Target,
 };
 
 /// Errors of pattern extraction.
@@ -111,8 +113,9 @@ pub enum ExtractError {
 pub struct ExtractOptions {
     /// Event detection thresholds.
     pub events: EventParams,
-    /// Low-pass cut-off of the posture trajectory (Hz).
-    pub ik_cutoff: f64,
+    /// Low-pass cut-off of the posture trajectory (Hz); `None`: chosen by Winter's residual analysis
+    /// ([`events::residual_cutoff`]), the median of its cut-offs over the joint angles that move.
+    pub ik_cutoff: Option<f64>,
     /// IK frames before this time are dropped (s).
     pub ik_start: f64,
     /// The subject's stature (m); `None`: the stature of the played model (`model::scaling::stature`).
@@ -133,7 +136,7 @@ impl Default for ExtractOptions {
     fn default() -> Self {
         ExtractOptions {
             events: EventParams::default(),
-            ik_cutoff: 6.0,
+            ik_cutoff: None,
             ik_start: 0.035,
             stature: None,
             name: "gait".into(),
@@ -224,6 +227,45 @@ impl Trajectory {
         let v = &self.v[i] * (1.0 - a) + &self.v[i + 1] * a;
         (q, v)
     }
+}
+
+/// Each joint's peak in the phase `[start, end]` of a trial: among the trial's samples in the phase's middle
+/// 80 % (its midpoint if there is none), the first at which the joint's angle is farthest from the straight
+/// line between its phase-start and phase-end angles.
+fn joint_peaks(traj: &Trajectory, model: &Model, start: f64, end: f64) -> JointPeaks {
+    let (qa, _) = traj.at(model, start);
+    let (qb, _) = traj.at(model, end);
+    let span = end - start;
+    let mut samples: Vec<(f64, DVector<f64>, DVector<f64>)> = (0..traj.q.len())
+        .map(|i| (traj.t0 + traj.dt * i as f64, i))
+        .filter(|(t, _)| *t >= start + 0.1 * span && *t <= end - 0.1 * span)
+        .map(|(t, i)| ((t - start) / span, traj.q[i].clone(), traj.v[i].clone()))
+        .collect();
+    if samples.is_empty() {
+        let (q, v) = traj.at(model, start + 0.5 * span);
+        samples.push((0.5, q, v));
+    }
+    let nj = qa.len() - 7;
+    let mut peaks = JointPeaks {
+        at: Vec::with_capacity(nj),
+        q: Vec::with_capacity(nj),
+        v: Vec::with_capacity(nj),
+    };
+    for j in 0..nj {
+        let line = |u: f64| qa[7 + j] + (qb[7 + j] - qa[7 + j]) * u;
+        let mut best = 0;
+        for (k, (u, q, _)) in samples.iter().enumerate() {
+            let (bu, bq, _) = &samples[best];
+            if (q[7 + j] - line(*u)).abs() > (bq[7 + j] - line(*bu)).abs() {
+                best = k;
+            }
+        }
+        let (u, q, v) = &samples[best];
+        peaks.at.push(r6(*u));
+        peaks.q.push(r6(q[7 + j]));
+        peaks.v.push(r6(v[6 + j]));
+    }
+    peaks
 }
 
 fn smooth_trajectory(model: &Model, times: &[f64], qs: &[DVector<f64>], cutoff: f64) -> Trajectory {
@@ -446,10 +488,12 @@ pub fn extract_pattern(
         file: file.to_string(),
         message,
     };
-    if !(opts.ik_cutoff.is_finite() && opts.ik_cutoff > 0.0) {
+    if let Some(c) = opts.ik_cutoff
+        && !(c.is_finite() && c > 0.0)
+    {
         return Err(terr(
             input.mot_file,
-            format!("ik_cutoff = {} Hz must be positive", opts.ik_cutoff),
+            format!("ik_cutoff = {c} Hz must be positive"),
         ));
     }
     let ev = detect_trc_events(input.trc, &opts.events, input.trc_file)?;
@@ -491,16 +535,51 @@ pub fn extract_pattern(
         qs.push(q);
     }
     events::uniform_step(&times, input.mot_file, 20)?;
-    if !(opts.ik_cutoff < 0.5 / (times[1] - times[0])) {
+    let rate = 1.0 / (times[1] - times[0]);
+    let (ik_cutoff, cutoff_note) = match opts.ik_cutoff {
+        Some(c) => (c, format!("{c} Hz")),
+        None => {
+            // Winter's residual analysis of each joint angle that moves (locked joints are constant).
+            let mut cuts: Vec<f64> = (7..qs[0].len())
+                .filter_map(|j| {
+                    let x: Vec<f64> = qs.iter().map(|q| q[j]).collect();
+                    let (lo, hi) = x
+                        .iter()
+                        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                            (a.min(*v), b.max(*v))
+                        });
+                    (hi - lo > 1e-6)
+                        .then(|| events::residual_cutoff(&x, rate))
+                        .flatten()
+                })
+                .collect();
+            if cuts.is_empty() {
+                return Err(terr(
+                    input.mot_file,
+                    "no joint angle has a residual-analysis cut-off (set ik_cutoff)".into(),
+                ));
+            }
+            cuts.sort_by(f64::total_cmp);
+            let c = median(cuts.clone());
+            (
+                c,
+                format!(
+                    "{c} Hz (Winter's residual analysis: the median of its cut-offs over the {} moving joint angles, \
+                     {}-{} Hz)",
+                    cuts.len(),
+                    cuts[0],
+                    cuts[cuts.len() - 1]
+                ),
+            )
+        }
+    };
+    if !(ik_cutoff < 0.5 * rate) {
         return Err(terr(
             input.mot_file,
-            format!(
-                "ik_cutoff = {} Hz is above the Nyquist frequency",
-                opts.ik_cutoff
-            ),
+            format!("ik_cutoff = {ik_cutoff} Hz is above the Nyquist frequency"),
         ));
     }
-    let traj = smooth_trajectory(&model, &times, &qs, opts.ik_cutoff);
+    let traj = smooth_trajectory(&model, &times, &qs, ik_cutoff);
     let e = find_cycle(&ev, traj.t0, traj.end(), input.trc_file)?;
 
     let fid = |n: String| {
@@ -604,6 +683,7 @@ pub fn extract_pattern(
             v: Some(r6v(v_mid.as_slice())),
         };
         let (mut q, v_end) = traj.at(&model, end);
+        let peaks = joint_peaks(&traj, &model, start, end);
         let com = kin.com(&q) - origin;
         let pts = kin.frames(&q, &[frame_of("heel", swing)?, frame_of("toe", swing)?]);
         // Swing foot points: relative to that foot's own flat height, never below the floor.
@@ -650,6 +730,7 @@ pub fn extract_pattern(
                 v: Some(r6v(v_end.as_slice())),
             },
             mid: Some(mid),
+            peaks: Some(peaks),
         });
     }
 
@@ -736,10 +817,10 @@ pub fn extract_pattern(
             hmm(flat[1][1])
         ),
         smoothing: format!(
-            "IK frames t >= {} s; zero-phase 2nd-order Butterworth (forward-backward) at {} Hz on the base position, \
+            "IK frames t >= {} s; zero-phase 2nd-order Butterworth (forward-backward) at {} on the base position, \
              the base rotation vector and each joint angle; q interpolated on the manifold, v by central differences \
              on the manifold. Events from the markers (12 Hz filter, see gait::events).",
-            opts.ik_start, opts.ik_cutoff
+            opts.ik_start, cutoff_note
         ),
         scaled: None,
     };

@@ -250,6 +250,22 @@ pub struct MidTarget {
     pub v: Option<Vec<f64>>,
 }
 
+/// Each joint's peak within a phase: the instant at which its angle is farthest from the straight line between
+/// its phase-start and phase-end angles (searched over the phase's middle 80 %), the angle and the rate there.
+/// A gait lab's key values (peak knee flexion in swing, peak plantarflexion after toe off) are such peaks, and
+/// they fall at different instants of a phase: one mid-phase posture catches the knee's or the ankle's, not
+/// both. Not in the paper (problem option `joint_peaks`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointPeaks {
+    /// Where in the phase, as a fraction of its duration, one per joint (in (0, 1)).
+    pub at: Vec<f64>,
+    /// The joint angles there (rad), one per joint.
+    pub q: Vec<f64>,
+    /// The joint rates there (rad/s), one per joint.
+    pub v: Vec<f64>,
+}
+
 /// One contact phase.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -273,6 +289,9 @@ pub struct Phase {
     /// The source motion halfway through the phase (optional).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mid: Option<MidTarget>,
+    /// Each joint's peak within the phase (optional).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub peaks: Option<JointPeaks>,
 }
 
 /// A gait pattern (see the module docs).
@@ -655,6 +674,25 @@ impl GaitPattern {
                     c.velocity(&f("mid.v"), v, nj)?;
                 }
             }
+            if let Some(pk) = &p.peaks {
+                for (name, x) in [("peaks.at", &pk.at), ("peaks.q", &pk.q), ("peaks.v", &pk.v)] {
+                    if x.len() != nj {
+                        return Err(c.bad(
+                            f(name),
+                            format!("{} values", x.len()),
+                            format!("one per joint ({nj}) is needed"),
+                        ));
+                    }
+                    c.finite_all(&f(name), x)?;
+                }
+                if let Some(i) = pk.at.iter().position(|&a| !(a > 0.0 && a < 1.0)) {
+                    return Err(c.bad(
+                        format!("{}[{i}]", f("peaks.at")),
+                        pk.at[i].to_string(),
+                        "must be in (0, 1)",
+                    ));
+                }
+            }
             for ct in &p.contacts {
                 let d = dist(&t.com, &ct.translation);
                 if d > m.com_reach {
@@ -826,6 +864,9 @@ impl GaitPattern {
                 if let Some(v) = &mut mid.v {
                     sv(v);
                 }
+            }
+            if let Some(pk) = &mut ph.peaks {
+                pk.v.iter_mut().for_each(|x| *x /= k);
             }
         }
         self.meta.leg_length *= s;

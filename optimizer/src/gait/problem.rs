@@ -38,7 +38,10 @@
 //!   half cycle): a zero rate brakes every joint towards rest, and the physical knees swung through 36–47°
 //!   where OLI's go through 59–62° (with the knot rates 55–63° over the nine subjects). In `physical`
 //!   (`pattern_rates`) that rate is shaped by the trial's velocities at the knots (`target.v`, `mid.v`), linear
-//!   between knots and keeping the knot-to-knot mean: the right ankle's ROM goes from 28° to 32.5°;
+//!   between knots and keeping the knot-to-knot mean: the right ankle's ROM goes from 28° to 32.5°. In
+//!   `physical` (`joint_peaks`) each joint's second knot of a phase is its own peak in the trial
+//!   (`phases.peaks`) rather than its angle halfway through: peak plantarflexion and peak knee flexion fall at
+//!   different instants of a phase; the base orientation keeps the mid-phase knot;
 //! - `joint_limits` (1e3): a quadratic barrier keeping the joint angles inside the model's limits (narrowed by
 //!   `joint_range_deg`: `physical` stops the knees at full extension, where the model allows 20° beyond) and
 //!   the joint rates within `velocity_limit`;
@@ -334,6 +337,15 @@ pub struct ProblemConfig {
     /// 14.5/15.4 → 16.1/15.9°, the other Table I rows within 1°, replays feasible 9/9; with `posture_velocity = 2`
     /// hip abduction R 17.0° but stance slip up to 2.4 cm (s03 not feasible).
     pub pattern_rates: Option<bool>,
+    /// Give each joint its own second knot in each phase: its peak (`phases.peaks`, the instant its angle is
+    /// farthest from the line between its phase-start and phase-end angles) instead of the mid-phase posture's
+    /// angle halfway through the phase; the base orientation keeps the mid-phase knot. The posture reference of a
+    /// joint is then the peak angle before the peak instant and the phase-end angle after it, and its rate
+    /// reference (`posture_rates`, `pattern_rates`) is taken over those segments. Not in the paper. Unset: on
+    /// for `physical` (a pattern without peaks is refused: extract it again or set `joint_peaks = false`), off
+    /// for `paper`. Nine `physical` subjects: right ankle ROM 31.2 → 35.0° (OLI 39.7°, the paper's reference
+    /// 34°), left knee 60.2 → 61.5°, hip abduction R 18.1 → 19.1°; replays feasible 9/9.
+    pub joint_peaks: Option<bool>,
     /// Cost weights.
     pub weights: Weights,
     /// Solver: `box_fddp` (torque limits) or `fddp`.
@@ -369,6 +381,7 @@ impl Default for ProblemConfig {
             mid_targets: true,
             posture_rates: None,
             pattern_rates: None,
+            joint_peaks: None,
             scale_by_leg_length: true,
             com_from_posture: ComFromPosture::Height,
             weights: Weights::default(),
@@ -457,6 +470,11 @@ impl ProblemConfig {
             && self.posture_rates_on()
     }
 
+    /// Whether [`ProblemConfig::joint_peaks`] is in effect.
+    pub fn joint_peaks_on(&self) -> bool {
+        self.joint_peaks.unwrap_or(self.preset == Preset::Physical)
+    }
+
     /// The swing toe's clearance bound in effect ([`ProblemConfig::clearance`]).
     pub fn clearance_bound(&self) -> f64 {
         self.clearance.unwrap_or(match self.preset {
@@ -482,6 +500,7 @@ impl ProblemConfig {
         c.foot_edges = Some(self.foot_edges_on());
         c.posture_rates = Some(self.posture_rates_on());
         c.pattern_rates = Some(self.pattern_rates_on());
+        c.joint_peaks = Some(self.joint_peaks_on());
         c.clearance = Some(self.clearance_bound());
         c.terminal_dt = Some(self.terminal_scaled());
         c.weights.posture = Some(self.posture_weight());
@@ -1095,6 +1114,34 @@ pub fn build_gait_problem(
             _ => None,
         });
     }
+    // Each joint's peak knot per phase (`joint_peaks`), by model joint: where (fraction of the phase), the
+    // peak angles and rates. The peaks are not fitted onto the contacts like
+    // the postures: angles from different instants are no posture, and fitting them moved s01's stance ankle
+    // from 19 to 34 degrees.
+    struct Peaks {
+        at: Vec<f64>,
+        q: Vec<f64>,
+        v: Vec<f64>,
+    }
+    let mut peaks: Vec<Option<Peaks>> = Vec::with_capacity(np);
+    for (p, ph) in pattern.phases.iter().enumerate() {
+        if !config.joint_peaks_on() {
+            peaks.push(None);
+            continue;
+        }
+        let pk = ph.peaks.as_ref().ok_or_else(|| {
+            bad(
+                format!("phases[{p}].peaks"),
+                "absent".into(),
+                "is needed by joint_peaks (extract the pattern again, or set joint_peaks = false in [problem])",
+            )
+        })?;
+        peaks.push(Some(Peaks {
+            at: perm.iter().map(|&k| pk.at[k]).collect(),
+            q: perm.iter().map(|&k| pk.q[k]).collect(),
+            v: perm.iter().map(|&k| pk.v[k]).collect(),
+        }));
+    }
     for (i, q) in boundary_q.iter().enumerate() {
         if q.iter().any(|x| !x.is_finite()) {
             return Err(bad(
@@ -1570,6 +1617,33 @@ pub fn build_gait_problem(
                 None => mean,
             };
             xref.rows_mut(m.nq, m.nv).copy_from(&rate);
+        }
+        // Each joint's own knot-to-knot segment through its peak (`joint_peaks`).
+        if let Some(pk) = &peaks[p] {
+            for j in 0..m.nu() {
+                let (qi, vi, f) = (7 + j, 6 + j, pk.at[j]);
+                let (a, b, from, span) = if s < f {
+                    (tg.posture_start[qi], pk.q[j], 0.0, f)
+                } else {
+                    (pk.q[j], tg.posture[qi], f, 1.0 - f)
+                };
+                xref[qi] = b;
+                if config.posture_rates_on() && !last_of_half {
+                    let mean = (b - a) / (span * ph.duration);
+                    xref[m.nq + vi] = match &tg.rates {
+                        Some(knots) => {
+                            let (va, vb) = if s < f {
+                                (knots[0][vi], pk.v[j])
+                            } else {
+                                (pk.v[j], knots[knots.len() - 1][vi])
+                            };
+                            let u = (s - from) / span;
+                            mean + va * (0.5 - u) + vb * (u - 0.5)
+                        }
+                        None => mean,
+                    };
+                }
+            }
         }
         c.add(
             "posture",
