@@ -18,9 +18,10 @@
 //!    of those events; its duration is the difference of event times.
 //! 3. **Posture trajectory**: every IK frame from [`ExtractOptions::ik_start`] on (earlier frames of the OLI IK
 //!    are glitches) becomes `q` (`model::pose::configuration_from_coordinates`). It is smoothed by the zero-phase
-//!    Butterworth filter of [`events::lowpass_zero_phase`] at [`ExtractOptions::ik_cutoff`] (6 Hz), applied to
-//!    the base position, the base rotation as a rotation vector relative to the first frame's, and each joint
-//!    angle. Between frames, `q` is interpolated on the manifold, `q_i ⊕ α (q_{i+1} ⊖ q_i)`; the velocity is the
+//!    Butterworth filter of [`events::lowpass_zero_phase`] at [`ExtractOptions::ik_cutoff`] (by default the
+//!    cut-off of Winter's residual analysis, [`events::residual_cutoff`]: 16 Hz on the OLI trial, where 6 Hz cut
+//!    the right ankle's extremes by 4°), applied to the base position, the base rotation as a rotation vector
+//!    relative to the first frame's, and each joint angle. Between frames, `q` is interpolated on the manifold, `q_i ⊕ α (q_{i+1} ⊖ q_i)`; the velocity is the
 //!    central difference on the manifold `(q_{i+1} ⊖ q_{i−1}) / 2Δt`, interpolated linearly.
 //! 4. **Floor and origin.** The IK is not contact-consistent at the centimetre level (on OLI the left foot sits
 //!    ≈ 1 cm lower than the right). A foot's flat height is the mean of the median heights of its heel and toe
