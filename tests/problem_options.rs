@@ -410,13 +410,19 @@ fn pattern_rates_shape_the_knot_rate_with_the_knot_velocities() {
         })
         .map(|l| format!("{l}\n"))
         .collect();
-    let old = tmp.path().join("old.toml");
-    std::fs::write(
-        &old,
-        format!("{stripped}\n[problem]\njoint_peaks = false\n"),
-    )
-    .unwrap();
-    let out = tmp.path().join("never");
+    refused_before_solving(
+        tmp.path(),
+        &format!("{stripped}\n[problem]\njoint_peaks = false\n"),
+        &["phases[0].mid.v", "pattern_rates"],
+    );
+}
+
+/// The pattern `text`, written to `dir/old.toml`, is refused by a physical solve of s01 before solving: a clean
+/// failure naming the file and `needles`, no output directory.
+fn refused_before_solving(dir: &Path, text: &str, needles: &[&str]) {
+    let old = dir.join("old.toml");
+    std::fs::write(&old, text).unwrap();
+    let out = dir.join("never");
     let o = gait(
         &[
             "optimize",
@@ -431,7 +437,9 @@ fn pattern_rates_shape_the_knot_rate_with_the_knot_velocities() {
         ],
         &repo(),
     );
-    assert_clean_failure(&o, &["old.toml", "phases[0].mid.v", "pattern_rates"]);
+    let mut all = vec!["old.toml"];
+    all.extend_from_slice(needles);
+    assert_clean_failure(&o, &all);
     assert!(!out.exists());
 }
 
@@ -540,23 +548,9 @@ fn joint_peaks_give_each_joint_its_own_knot() {
     );
 
     // A pattern without peaks under the physical default.
-    let old = tmp.path().join("old.toml");
-    std::fs::write(&old, without_peaks(&text)).unwrap();
-    let out = tmp.path().join("never");
-    let o = gait(
-        &[
-            "optimize",
-            "--subject",
-            "models/subjects/s01.toml",
-            "--gait",
-            &old.display().to_string(),
-            "--preset",
-            "physical",
-            "--out",
-            &out.display().to_string(),
-        ],
-        &repo(),
+    refused_before_solving(
+        tmp.path(),
+        &without_peaks(&text),
+        &["phases[0].peaks", "joint_peaks"],
     );
-    assert_clean_failure(&o, &["old.toml", "phases[0].peaks", "joint_peaks"]);
-    assert!(!out.exists());
 }

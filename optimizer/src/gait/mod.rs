@@ -540,18 +540,11 @@ pub fn extract_pattern(
     let (ik_cutoff, cutoff_note) = match opts.ik_cutoff {
         Some(c) => (c, format!("{c} Hz")),
         None => {
-            // Winter's residual analysis of each joint angle that moves (locked joints are constant).
+            // Winter's residual analysis of each joint angle; a locked (constant) joint has none.
             let mut cuts: Vec<f64> = (7..qs[0].len())
                 .filter_map(|j| {
                     let x: Vec<f64> = qs.iter().map(|q| q[j]).collect();
-                    let (lo, hi) = x
-                        .iter()
-                        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-                            (a.min(*v), b.max(*v))
-                        });
-                    (hi - lo > 1e-6)
-                        .then(|| events::residual_cutoff(&x, rate))
-                        .flatten()
+                    events::residual_cutoff(&x, rate)
                 })
                 .collect();
             if cuts.is_empty() {

@@ -899,6 +899,13 @@ impl GaitProblem {
     }
 }
 
+/// The rate reference of `pattern_rates` at `u ∈ [0, 1)` of a knot-to-knot segment: linear in time from the
+/// previous knot's velocity `va` to the next one's `vb`, shifted so that its mean over the segment is still the
+/// knot-to-knot rate `mean`.
+fn shaped_rate(mean: f64, va: f64, vb: f64, u: f64) -> f64 {
+    mean + va * (0.5 - u) + vb * (u - 0.5)
+}
+
 /// A tracked foot point of a phase: its index in [`POINTS`], start, optional mid-phase knot and end targets.
 type TrackedPoint = (usize, Vector3<f64>, Option<Vector3<f64>>, Vector3<f64>);
 
@@ -1123,24 +1130,23 @@ pub fn build_gait_problem(
         q: Vec<f64>,
         v: Vec<f64>,
     }
-    let mut peaks: Vec<Option<Peaks>> = Vec::with_capacity(np);
-    for (p, ph) in pattern.phases.iter().enumerate() {
-        if !config.joint_peaks_on() {
-            peaks.push(None);
-            continue;
+    let mut peaks: Vec<Option<Peaks>> = (0..np).map(|_| None).collect();
+    if config.joint_peaks_on() {
+        for (p, ph) in pattern.phases.iter().enumerate() {
+            let pk = ph.peaks.as_ref().ok_or_else(|| {
+                bad(
+                    format!("phases[{p}].peaks"),
+                    "absent".into(),
+                    "is needed by joint_peaks (extract the pattern again, or set joint_peaks = false in [problem])",
+                )
+            })?;
+            let by_model = |x: &[f64]| perm.iter().map(|&k| x[k]).collect();
+            peaks[p] = Some(Peaks {
+                at: by_model(&pk.at),
+                q: by_model(&pk.q),
+                v: by_model(&pk.v),
+            });
         }
-        let pk = ph.peaks.as_ref().ok_or_else(|| {
-            bad(
-                format!("phases[{p}].peaks"),
-                "absent".into(),
-                "is needed by joint_peaks (extract the pattern again, or set joint_peaks = false in [problem])",
-            )
-        })?;
-        peaks.push(Some(Peaks {
-            at: perm.iter().map(|&k| pk.at[k]).collect(),
-            q: perm.iter().map(|&k| pk.q[k]).collect(),
-            v: perm.iter().map(|&k| pk.v[k]).collect(),
-        }));
     }
     for (i, q) in boundary_q.iter().enumerate() {
         if q.iter().any(|x| !x.is_finite()) {
@@ -1607,12 +1613,10 @@ pub fn build_gait_problem(
         if config.posture_rates_on() && !last_of_half {
             let mean = difference(m, previous, posture) / (span * ph.duration);
             let rate = match &tg.rates {
-                // Linear in time from the previous knot's velocity to the next one's, shifted so that its
-                // mean over the segment is still the knot-to-knot rate.
                 Some(knots) => {
                     let (a, b) = (&knots[segment], &knots[segment + 1]);
                     let u = (s - from) / span;
-                    &mean + a * (0.5 - u) + b * (u - 0.5)
+                    mean.zip_zip_map(a, b, |m, a, b| shaped_rate(m, a, b, u))
                 }
                 None => mean,
             };
@@ -1637,8 +1641,7 @@ pub fn build_gait_problem(
                             } else {
                                 (pk.v[j], knots[knots.len() - 1][vi])
                             };
-                            let u = (s - from) / span;
-                            mean + va * (0.5 - u) + vb * (u - 0.5)
+                            shaped_rate(mean, va, vb, (s - from) / span)
                         }
                         None => mean,
                     };
