@@ -227,6 +227,17 @@ fn write_subjects(out: &Path, mot_path: &Path) {
             solver.push_str(&format!("{k},{c},{s},0.1,1e-9,1,0,0.5,0.4,true\n"));
         }
         std::fs::write(dir.join("solver.csv"), solver).unwrap();
+        // Subjects 1–3 with the contact fit of `gait optimize` (problem.json: knot_fit), the others without.
+        if i < 3 {
+            let p = serde_json::json!({"format": 1, "knot_fit": [
+                {"phase": 1, "phase_name": "left_swinging_heel", "knot": "start", "base_translation_m": 0.002,
+                 "base_rotation_deg": 0.3, "joints": []},
+                {"phase": 5, "phase_name": "right_swinging_heel", "knot": "end", "base_translation_m": 0.009,
+                 "base_rotation_deg": 0.9, "joints": [
+                    {"joint": "subtalar_angle_l", "pattern_deg": -12.7, "fitted_deg": -1.7 + 0.1 * i as f64},
+                    {"joint": "hip_rotation_l", "pattern_deg": -2.8, "fitted_deg": -3.8}]}]});
+            std::fs::write(dir.join("problem.json"), serde_json::to_string(&p).unwrap()).unwrap();
+        }
         // Subjects 1–5 validated in MuJoCo, 6–9 not.
         if i < 5 {
             let mode = |fell: bool| {
@@ -353,12 +364,26 @@ fn report_of_nine_synthetic_subjects() {
         4,
         "subjects 6–9 are not validated"
     );
+    // The contact fit: the mean over the three subjects that have it; a 1° change is below the table's 2°.
+    assert!(
+        md.contains("## The pattern's postures on the model's feet")
+            && md.contains("mean over the 3 subject(s)")
+            && md.contains(
+                "| subtalar_angle_l | 5 right_swinging_heel, end | 3 | -12.7 ± 0.0 | -1.6 ± 0.1 | +11.1 |"
+            )
+            && !md.contains("| hip_rotation_l | 5"),
+        "report.md contact fit"
+    );
 
     // The numbers: nine subjects; ROMs from the OLI IK scaled by 0.9 … 1.1 about the mean → the group mean ROM
     // of each joint is close to OLI's own ROM of the same stride.
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
     assert_eq!(json["subjects"].as_array().unwrap().len(), 9);
+    let fit = json["knot_fit"].as_array().unwrap();
+    assert_eq!(fit.len(), 1, "the 1° change is left out: {fit:?}");
+    assert_eq!(fit[0]["joint"], "subtalar_angle_l");
+    assert_eq!(fit[0]["fitted_deg"]["n"], 3);
     let rows = json["table_i"].as_array().unwrap();
     assert_eq!(rows.len(), 12);
     let knee_r = rows
@@ -392,6 +417,24 @@ fn report_of_nine_synthetic_subjects() {
         assert_eq!(pa, pb);
         assert!(da == db, "{} differs between runs", pa.display());
     }
+
+    // A knot_fit entry without its joints' fitted angle.
+    std::fs::write(
+        out.join("s01/problem.json"),
+        r#"{"knot_fit": [{"phase": 5, "phase_name": "right_swinging_heel", "knot": "end",
+            "joints": [{"joint": "subtalar_angle_l", "pattern_deg": -12.7}]}]}"#,
+    )
+    .unwrap();
+    let o = gait(&["report", "out", "--out", "bad"], tmp.path());
+    assert_clean_failure(
+        &o,
+        &[
+            "problem.json",
+            "knot_fit[0].joints[0].fitted_deg",
+            "finite number",
+        ],
+    );
+    assert!(!tmp.path().join("bad").exists(), "no half-written report");
 }
 
 #[test]

@@ -554,3 +554,86 @@ fn joint_peaks_give_each_joint_its_own_knot() {
         &["phases[0].peaks", "joint_peaks"],
     );
 }
+
+#[test]
+fn knot_fit_records_how_far_the_contacts_moved_the_knots() {
+    use gait_optimizer::gait::pattern::GaitPattern;
+    let tmp = tempfile::tempdir().unwrap();
+    let path = repo().join("models/gaits/oli_walk.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let pattern = GaitPattern::load(&path).unwrap();
+    // Without peak knots, each node's posture reference is its phase's mid or end knot as fitted.
+    let g = tmp.path().join("mid.toml");
+    std::fs::write(&g, format!("{text}\n[problem]\njoint_peaks = false\n")).unwrap();
+    let p = problem_with("physical", &tmp.path().join("mid"), Some(&g));
+    let nq = p["nq"].as_u64().unwrap() as usize;
+    let names: Vec<&str> = p["joint_names"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n.as_str().unwrap())
+        .collect();
+    let nodes = p["nodes"].as_array().unwrap();
+    let floats = |v: &Value| -> Vec<f64> {
+        v.as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect()
+    };
+    let reference =
+        |k: usize| floats(&cost(&nodes[k], "posture").unwrap()["residual"]["reference"]);
+    let in_phase = |ph: u64| -> Vec<usize> {
+        (0..nodes.len())
+            .filter(|&k| nodes[k]["phase"] == ph && !nodes[k]["terminal"].as_bool().unwrap())
+            .collect()
+    };
+    let fits = p["knot_fit"].as_array().unwrap();
+    let mids = pattern.phases.iter().filter(|ph| ph.mid.is_some()).count();
+    assert_eq!(fits.len(), 1 + mids + pattern.phases.len());
+    let (mut listed, mut largest) = (0, 0.0_f64);
+    for f in fits {
+        let phase = f["phase"].as_u64().unwrap();
+        let ph = &pattern.phases[phase as usize - 1];
+        assert_eq!(f["phase_name"], ph.name.as_str());
+        let idx = in_phase(phase);
+        let (raw, fitted) = match f["knot"].as_str().unwrap() {
+            "start" => (pattern.initial.q.clone(), floats(&p["x0"])[..nq].to_vec()),
+            "mid" => (ph.mid.as_ref().unwrap().q.clone(), reference(idx[0])),
+            "end" => (ph.target.q.clone(), reference(*idx.last().unwrap())),
+            k => panic!("knot {k}"),
+        };
+        assert!(f["base_translation_m"].as_f64().unwrap() < 0.05);
+        assert!(f["base_rotation_deg"].as_f64().unwrap() < 5.0);
+        let joints = f["joints"].as_array().unwrap();
+        let changes: Vec<f64> = joints
+            .iter()
+            .map(|j| (j["fitted_deg"].as_f64().unwrap() - j["pattern_deg"].as_f64().unwrap()).abs())
+            .collect();
+        assert!(
+            changes.windows(2).all(|w| w[0] >= w[1]),
+            "largest first: {changes:?}"
+        );
+        for (j, name) in names.iter().enumerate() {
+            let pj = pattern.joint_names.iter().position(|m| m == name).unwrap();
+            let (a, b) = (raw[7 + pj].to_degrees(), fitted[7 + j].to_degrees());
+            match joints.iter().find(|e| e["joint"] == *name) {
+                Some(e) => {
+                    listed += 1;
+                    largest = largest.max((b - a).abs());
+                    assert!((e["pattern_deg"].as_f64().unwrap() - a).abs() < 1e-9, "{f}");
+                    assert!((e["fitted_deg"].as_f64().unwrap() - b).abs() < 1e-9, "{f}");
+                }
+                None => assert!(
+                    (b - a).abs() < 0.5,
+                    "{name} moved {a} -> {b}, not listed: {f}"
+                ),
+            }
+        }
+    }
+    // The trial's stance feet are not flat on the model's rigid soles: the fit moves some angles by degrees.
+    assert!(
+        listed > 20 && largest > 5.0,
+        "{listed} listed, largest {largest}"
+    );
+}

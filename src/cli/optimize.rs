@@ -12,7 +12,9 @@ use gait_optimizer::gait::limits::load_torque_limits;
 use gait_optimizer::gait::model_joint_names;
 use gait_optimizer::gait::mot::trajectory_to_mot;
 use gait_optimizer::gait::pattern::{GaitPattern, TimeScaling};
-use gait_optimizer::gait::problem::{GaitProblem, Preset, ProblemConfig, build_gait_problem};
+use gait_optimizer::gait::problem::{
+    GaitProblem, KnotFit, Preset, ProblemConfig, build_gait_problem,
+};
 use gait_optimizer::gait::trajectory::Gains;
 use gait_optimizer::model::{ModelDescription, Subject};
 use gait_optimizer::multibody::Model;
@@ -334,6 +336,35 @@ fn initial_guess(file: &Path, gp: &GaitProblem) -> Result<Guess> {
     Ok((xs, us))
 }
 
+/// A joint change of the contact fit (deg) that the terminal line counts as large.
+const KNOT_FIT_LARGE_DEG: f64 = 5.0;
+
+/// One line on how far the contact fit moved the pattern's knot postures (`problem.json`: `knot_fit`), or
+/// `None` when it moved no joint.
+fn knot_fit_line(fits: &[KnotFit]) -> Option<String> {
+    let change =
+        |j: &gait_optimizer::gait::problem::JointShift| (j.fitted_deg - j.pattern_deg).abs();
+    let (f, j) = fits
+        .iter()
+        .flat_map(|f| f.joints.iter().map(move |j| (f, j)))
+        .max_by(|a, b| change(a.1).total_cmp(&change(b.1)))?;
+    let large = fits
+        .iter()
+        .filter(|f| f.joints.iter().any(|j| change(j) > KNOT_FIT_LARGE_DEG))
+        .count();
+    Some(format!(
+        "contact fit of the pattern's postures: largest change {} {:.1}° → {:.1}° ({} knot of phase {}, {}); \
+         {large} of {} knots moved a joint by more than {KNOT_FIT_LARGE_DEG}° (problem.json: knot_fit)",
+        j.joint,
+        j.pattern_deg,
+        j.fitted_deg,
+        f.knot,
+        f.phase,
+        f.phase_name,
+        fits.len()
+    ))
+}
+
 fn solve_one(
     subject: &Subject,
     out: &Path,
@@ -351,6 +382,9 @@ fn solve_one(
         iterations: Vec::new(),
     };
     let result = if verbose {
+        if let Some(line) = knot_fit_line(&gp.knot_fits) {
+            eprintln!("{line}");
+        }
         let mut v = Verbose::new(std::io::stderr());
         solver.solve(&mut gp.problem, &mut [&mut recorder, &mut v])
     } else if args.quiet {

@@ -8,8 +8,9 @@
 //! formats.
 //!
 //! Inputs per subject directory (`OUT/s01`, …, any directory holding a `trajectory.csv` or a `summary.json`):
-//! `trajectory.csv` and `summary.json` (required), `solver.csv`, `feasibility.json`, `replay_closed_loop.csv`
-//! and `model.urdf` (optional: what they feed is shown as "n/a" / "not validated" / left out).
+//! `trajectory.csv` and `summary.json` (required), `solver.csv`, `feasibility.json`, `replay_closed_loop.csv`,
+//! `problem.json` (its `knot_fit`) and `model.urdf` (optional: what they feed is shown as "n/a" / "not
+//! validated" / left out).
 
 pub mod html;
 pub mod markdown;
@@ -48,6 +49,99 @@ pub struct SubjectInput {
     pub replay: Option<Replay>,
     /// `model.urdf`, when present.
     pub urdf: Option<PathBuf>,
+    /// The contact fit's joint changes of the pattern's knot postures (`problem.json`: `knot_fit`), when
+    /// present.
+    pub knot_fit: Option<Vec<KnotShift>>,
+}
+
+/// One joint of one knot posture moved by the contact fit of `gait optimize` (a `knot_fit` entry of
+/// `problem.json`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct KnotShift {
+    /// Phase (1-based).
+    pub phase: usize,
+    /// The phase's name.
+    pub phase_name: String,
+    /// `start`, `mid` or `end`.
+    pub knot: String,
+    /// The joint.
+    pub joint: String,
+    /// Its angle in the pattern (deg).
+    pub pattern_deg: f64,
+    /// Its angle on the contacts (deg).
+    pub fitted_deg: f64,
+}
+
+/// A row of the report's contact-fit table: one joint of one knot posture, over the subjects that list it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct KnotFitRow {
+    /// The joint.
+    pub joint: String,
+    /// Phase (1-based).
+    pub phase: usize,
+    /// The phase's name.
+    pub phase_name: String,
+    /// `start`, `mid` or `end`.
+    pub knot: String,
+    /// The pattern's angle (deg), mean ± SD over the subjects (its `n`).
+    pub pattern_deg: MeanSd,
+    /// The fitted angle (deg).
+    pub fitted_deg: MeanSd,
+    /// Mean fitted − mean pattern (deg).
+    pub change_deg: f64,
+}
+
+/// The `knot_fit` entries of a `problem.json` (`None` without the key); `file` labels errors.
+fn parse_knot_fit(problem: &Value, file: &str) -> Result<Option<Vec<KnotShift>>> {
+    let Some(fits) = problem.get("knot_fit") else {
+        return Ok(None);
+    };
+    let fits = fits
+        .as_array()
+        .with_context(|| format!("{file}: knot_fit is not an array"))?;
+    let mut out = Vec::new();
+    for (i, f) in fits.iter().enumerate() {
+        let field = |k: &str| format!("{file}: knot_fit[{i}].{k}");
+        let text = |k: &str| -> Result<String> {
+            f.get(k)
+                .and_then(Value::as_str)
+                .map(String::from)
+                .with_context(|| format!("{} is not a string", field(k)))
+        };
+        let phase = f
+            .get("phase")
+            .and_then(Value::as_u64)
+            .with_context(|| format!("{} is not a phase number", field("phase")))?
+            as usize;
+        let (phase_name, knot) = (text("phase_name")?, text("knot")?);
+        let joints = f
+            .get("joints")
+            .and_then(Value::as_array)
+            .with_context(|| format!("{} is not an array", field("joints")))?;
+        for (k, j) in joints.iter().enumerate() {
+            let num = |key: &str| -> Result<f64> {
+                j.get(key)
+                    .and_then(Value::as_f64)
+                    .filter(|x| x.is_finite())
+                    .with_context(|| {
+                        format!("{}[{k}].{key} is not a finite number", field("joints"))
+                    })
+            };
+            out.push(KnotShift {
+                phase,
+                phase_name: phase_name.clone(),
+                knot: knot.clone(),
+                joint: j
+                    .get("joint")
+                    .and_then(Value::as_str)
+                    .map(String::from)
+                    .with_context(|| format!("{}[{k}].joint is not a string", field("joints")))?,
+                pattern_deg: num("pattern_deg")?,
+                fitted_deg: num("fitted_deg")?,
+            });
+        }
+    }
+    Ok(Some(out))
 }
 
 /// The solver's per-iteration log (`solver.csv`).
@@ -84,6 +178,11 @@ pub struct ReplayFoot {
     /// MuJoCo's contact forces on the foot's spheres.
     pub simulated_bw: Vec<f64>,
 }
+
+/// The smallest mean joint change of the contact fit the report lists (deg).
+pub const KNOT_FIT_SHOWN_DEG: f64 = 2.0;
+/// At most this many rows in the contact-fit table.
+pub const KNOT_FIT_ROWS: usize = 12;
 
 /// The modes of `feasibility.json` in the order of the feasibility table, with their labels.
 pub const FEASIBILITY_MODES: [(&str, &str); 6] = [
@@ -275,6 +374,12 @@ pub fn read_subject(dir: &Path) -> Result<SubjectInput> {
     } else {
         None
     };
+    let ppath = dir.join("problem.json");
+    let knot_fit = if ppath.is_file() {
+        parse_knot_fit(&read_json(&ppath)?, &ppath.display().to_string())?
+    } else {
+        None
+    };
     let upath = dir.join("model.urdf");
     Ok(SubjectInput {
         name,
@@ -286,6 +391,7 @@ pub fn read_subject(dir: &Path) -> Result<SubjectInput> {
         feasibility,
         replay,
         urdf: upath.is_file().then_some(upath),
+        knot_fit,
     })
 }
 
@@ -422,6 +528,7 @@ impl Report {
             self.intro_section(),
             self.table_i_section(),
             self.trials_section(),
+            self.knot_fit_section(),
             self.peaks_section(),
             self.gait_section(),
             self.kinetics_section(),
@@ -559,6 +666,112 @@ impl Report {
                 rows,
             }],
             figures: vec!["pelvis_trunk".into()],
+        }
+    }
+
+    /// The contact fit's joint changes per knot and joint (mean over the subjects whose `problem.json` lists
+    /// them), those of at least [`KNOT_FIT_SHOWN_DEG`], largest first; and how many subjects have a `knot_fit`.
+    pub fn knot_fit_rows(&self) -> (Vec<KnotFitRow>, usize) {
+        // (phase, knot rank, joint) -> (phase name, knot, pattern angles, fitted angles).
+        type Angles = (String, String, Vec<f64>, Vec<f64>);
+        let mut by_knot: BTreeMap<(usize, usize, String), Angles> = BTreeMap::new();
+        let with: Vec<&Vec<KnotShift>> = self
+            .subjects
+            .iter()
+            .filter_map(|s| s.knot_fit.as_ref())
+            .collect();
+        for k in with.iter().flat_map(|f| f.iter()) {
+            let rank = ["start", "mid", "end"]
+                .iter()
+                .position(|r| *r == k.knot)
+                .unwrap_or(3);
+            let e = by_knot
+                .entry((k.phase, rank, k.joint.clone()))
+                .or_insert_with(|| (k.phase_name.clone(), k.knot.clone(), Vec::new(), Vec::new()));
+            e.2.push(k.pattern_deg);
+            e.3.push(k.fitted_deg);
+        }
+        let mut rows: Vec<KnotFitRow> = by_knot
+            .into_iter()
+            .map(|((phase, _, joint), (phase_name, knot, pat, fit))| {
+                // Each entry holds at least one value, parsed finite.
+                let stats = |v: &[f64]| mean_sd(v).expect("one finite value at least");
+                let (pattern_deg, fitted_deg) = (stats(&pat), stats(&fit));
+                KnotFitRow {
+                    joint,
+                    phase,
+                    phase_name,
+                    knot,
+                    change_deg: fitted_deg.mean - pattern_deg.mean,
+                    pattern_deg,
+                    fitted_deg,
+                }
+            })
+            .filter(|r| r.change_deg.abs() >= KNOT_FIT_SHOWN_DEG)
+            .collect();
+        // Largest change first; the sort is stable, so ties keep the phase order.
+        rows.sort_by(|a, b| b.change_deg.abs().total_cmp(&a.change_deg.abs()));
+        (rows, with.len())
+    }
+
+    fn knot_fit_section(&self) -> Section {
+        let (all, subjects) = self.knot_fit_rows();
+        let total = all.len();
+        let rows: Vec<Vec<String>> = all
+            .iter()
+            .take(KNOT_FIT_ROWS)
+            .map(|r| {
+                vec![
+                    r.joint.clone(),
+                    format!("{} {}, {}", r.phase, r.phase_name, r.knot),
+                    format!("{}", r.pattern_deg.n),
+                    mean_sd_fmt(&r.pattern_deg, 1),
+                    mean_sd_fmt(&r.fitted_deg, 1),
+                    format!("{:+.1}", r.change_deg),
+                ]
+            })
+            .collect();
+        let paragraph = if subjects == 0 {
+            "No subject directory has a `problem.json` with `knot_fit` (written by `gait optimize`).".into()
+        } else {
+            format!(
+                "Before solving, `gait optimize` moves each knot posture of the pattern (the trial's posture at \
+                 the start, halfway through and at the end of each phase) by the least change that puts it on \
+                 the phase's contacts: the trial's feet, played on the model's rigid feet, are not quite flat on \
+                 the floor. Those fitted postures \
+                 are the targets the optimizer tracks, so a joint the fit moves cannot reach the trial's angle \
+                 there. The joint changes of at least {KNOT_FIT_SHOWN_DEG}° (mean over the {} subject(s) that \
+                 list them in `problem.json`: `knot_fit`), largest first; {total} in all{} (all of them \
+                 in `report.json`: `knot_fit`).",
+                subjects,
+                if total > KNOT_FIT_ROWS {
+                    format!(", the first {KNOT_FIT_ROWS} shown")
+                } else {
+                    String::new()
+                }
+            )
+        };
+        Section {
+            title: "The pattern's postures on the model's feet".into(),
+            paragraphs: vec![paragraph],
+            tables: if subjects == 0 {
+                vec![]
+            } else {
+                vec![Table {
+                    header: [
+                        "Angle",
+                        "Knot (phase)",
+                        "n",
+                        "Pattern (°)",
+                        "Fitted (°)",
+                        "Change (°)",
+                    ]
+                    .map(String::from)
+                    .to_vec(),
+                    rows,
+                }]
+            },
+            figures: vec![],
         }
     }
 
@@ -1006,6 +1219,18 @@ impl Report {
         }
     }
 
+    /// `report.json`: the group analysis and the contact fit's table (`knot_fit`).
+    pub fn json(&self) -> Result<String> {
+        let mut v = serde_json::to_value(&self.analysis).context("report.json")?;
+        if let Value::Object(map) = &mut v {
+            map.insert(
+                "knot_fit".into(),
+                serde_json::to_value(self.knot_fit_rows().0).context("report.json")?,
+            );
+        }
+        serde_json::to_string_pretty(&v).context("report.json")
+    }
+
     /// Renders every figure.
     pub fn figures(&self) -> Result<Vec<Figure>> {
         plots::all(self)
@@ -1024,12 +1249,7 @@ impl Report {
                 PathBuf::from("report.html"),
                 html::render(&sections, &figures).into_bytes(),
             ),
-            (
-                PathBuf::from("report.json"),
-                serde_json::to_string_pretty(&self.analysis)
-                    .context("report.json")?
-                    .into_bytes(),
-            ),
+            (PathBuf::from("report.json"), self.json()?.into_bytes()),
         ];
         for f in figures {
             files.push((PathBuf::from(format!("figures/{}.png", f.name)), f.png));

@@ -670,6 +670,75 @@ pub struct NodeInfo {
     pub contacts: Vec<(String, ContactKind)>,
 }
 
+/// One joint moved by the contact fit of a knot posture.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct JointShift {
+    /// The joint (model name).
+    pub joint: String,
+    /// Its angle in the pattern (deg).
+    pub pattern_deg: f64,
+    /// Its angle once the posture is on its contacts (deg).
+    pub fitted_deg: f64,
+}
+
+/// How far the contact fit ([`make_consistent`]) moved one of the pattern's knot postures: the trial's
+/// posture played on a rigid foot laid flat (or on its points) is not quite on the floor, and the least
+/// change that puts it there lands mostly on the ankle, subtalar and hip angles.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct KnotFit {
+    /// The phase (1-based).
+    pub phase: usize,
+    /// Its name in the pattern.
+    pub phase_name: String,
+    /// `start` (the initial state, on phase 1's contacts), `mid` (the mid-phase knot) or `end` (the phase-end
+    /// target, on the phase's contacts and those the next phase creates).
+    pub knot: &'static str,
+    /// Change of the base position (m), after the base was shifted onto the contacts.
+    pub base_translation_m: f64,
+    /// Change of the base orientation (deg).
+    pub base_rotation_deg: f64,
+    /// The joints moved by at least [`KNOT_FIT_LISTED_DEG`], largest change first.
+    pub joints: Vec<JointShift>,
+}
+
+/// The smallest joint change a [`KnotFit`] lists (deg).
+pub const KNOT_FIT_LISTED_DEG: f64 = 0.5;
+
+impl KnotFit {
+    fn new(
+        m: &Model,
+        (phase, phase_name): (usize, &str),
+        knot: &'static str,
+        raw: &DVector<f64>,
+        fitted: &DVector<f64>,
+    ) -> Self {
+        let d = difference(m, raw, fitted);
+        let names = super::model_joint_names(m);
+        let mut joints: Vec<JointShift> = names
+            .iter()
+            .enumerate()
+            .filter(|&(j, _)| d[6 + j].to_degrees().abs() >= KNOT_FIT_LISTED_DEG)
+            .map(|(j, n)| JointShift {
+                joint: n.to_string(),
+                pattern_deg: raw[7 + j].to_degrees(),
+                fitted_deg: fitted[7 + j].to_degrees(),
+            })
+            .collect();
+        joints.sort_by(|a, b| {
+            let c = |s: &JointShift| (s.fitted_deg - s.pattern_deg).abs();
+            c(b).total_cmp(&c(a)).then_with(|| a.joint.cmp(&b.joint))
+        });
+        KnotFit {
+            phase,
+            phase_name: phase_name.to_string(),
+            knot,
+            base_translation_m: d.rows(0, 3).norm(),
+            base_rotation_deg: d.rows(3, 3).norm().to_degrees(),
+            joints,
+        }
+    }
+}
+
 /// The built problem with its guess and what is needed to describe and export it.
 pub struct GaitProblem {
     /// The model.
@@ -690,6 +759,9 @@ pub struct GaitProblem {
     pub torque_limits: Option<DVector<f64>>,
     /// Each node's cost items as written to `problem.json` (name, weight, activation, residual).
     pub node_costs: Vec<serde_json::Value>,
+    /// How far the contact fit moved each knot posture of the pattern (x0 always; the mid and phase-end
+    /// knots when the targets are made consistent).
+    pub knot_fits: Vec<KnotFit>,
 }
 
 fn describe_activation(a: &Activation) -> serde_json::Value {
@@ -878,6 +950,7 @@ impl GaitProblem {
             "x0": self.problem.x0.as_slice(),
             "torque_limits": self.torque_limits.as_ref().map(|t| t.as_slice().to_vec()),
             "solver": { "kind": kind, "settings": settings },
+            "knot_fit": self.knot_fits,
             "nodes": nodes,
         })
     }
@@ -1081,7 +1154,15 @@ pub fn build_gait_problem(
     let mut v0 = to_v(&pattern.initial.v);
     // The velocity goes through a perfectly inelastic impulse on those contacts (the stance foot at rest): left
     // moving, the Baumgarte damping alone lets the flat foot roll 5° and its toe sink 1 cm.
+    let q0_pattern = q0.clone();
     make_consistent(m, &mut data, &mut q0, &mut v0, &phase_contacts[0], true);
+    let mut knot_fits = vec![KnotFit::new(
+        m,
+        (1, &pattern.phases[0].name),
+        "start",
+        &q0_pattern,
+        &q0,
+    )];
     // Phase-boundary postures (index p + 1 = end of phase p), base fitted to the phase's contacts and to those
     // the next phase creates: the landing foot is on the floor at the end of its swing, so the CoM target
     // taken from this posture lets the leg reach it (fitted to the stance contacts alone, the landing heel
@@ -1100,8 +1181,10 @@ pub fn build_gait_problem(
         }
         fit_base(m, &mut data, &mut q, &fit);
         if config.targets_consistent() {
+            let raw = q.clone();
             let mut v = DVector::zeros(m.nv);
             make_consistent(m, &mut data, &mut q, &mut v, &fit, false);
+            knot_fits.push(KnotFit::new(m, (p + 1, &ph.name), "end", &raw, &q));
         }
         boundary_q.push(q);
     }
@@ -1113,8 +1196,10 @@ pub fn build_gait_problem(
                 let mut q = to_q(&mid.q);
                 fit_base(m, &mut data, &mut q, &phase_contacts[p]);
                 if config.targets_consistent() {
+                    let raw = q.clone();
                     let mut v = DVector::zeros(m.nv);
                     make_consistent(m, &mut data, &mut q, &mut v, &phase_contacts[p], false);
+                    knot_fits.push(KnotFit::new(m, (p + 1, &ph.name), "mid", &raw, &q));
                 }
                 Some((mid.fraction, q))
             }
@@ -1810,6 +1895,8 @@ pub fn build_gait_problem(
             }
         }
     }
+    let rank = |k: &str| ["start", "mid", "end"].iter().position(|r| *r == k);
+    knot_fits.sort_by_key(|f| (f.phase, rank(f.knot)));
     Ok(GaitProblem {
         model,
         pattern: pattern.clone(),
@@ -1820,6 +1907,7 @@ pub fn build_gait_problem(
         guess_us,
         torque_limits,
         node_costs,
+        knot_fits,
     })
 }
 
