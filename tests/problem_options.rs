@@ -40,6 +40,23 @@ fn problem_with(preset: &str, out: &Path, gait_file: Option<&Path>) -> Value {
     serde_json::from_slice(&std::fs::read(out.join("problem.json")).unwrap()).unwrap()
 }
 
+/// The committed pattern, read and parsed.
+fn oli_pattern() -> (String, gait_optimizer::gait::pattern::GaitPattern) {
+    let path = repo().join("models/gaits/oli_walk.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let pattern = gait_optimizer::gait::pattern::GaitPattern::load(&path).unwrap();
+    (text, pattern)
+}
+
+/// s01's problem under `preset` from the committed pattern with `lines` as its `[problem]` table (the gait file
+/// `dir/name.toml`, the outputs in `dir/name`).
+fn problem_with_lines(preset: &str, dir: &Path, name: &str, lines: &str) -> Value {
+    let (text, _) = oli_pattern();
+    let g = dir.join(format!("{name}.toml"));
+    std::fs::write(&g, format!("{text}\n[problem]\n{lines}")).unwrap();
+    problem_with(preset, &dir.join(name), Some(&g))
+}
+
 fn cost<'a>(node: &'a Value, name: &str) -> Option<&'a Value> {
     node["costs"]
         .as_array()
@@ -284,19 +301,15 @@ fn knot_postures_stay_over_the_trial_com_sideways() {
 /// mean rate). A pattern without knot velocities is refused before solving, naming the field.
 #[test]
 fn pattern_rates_shape_the_knot_rate_with_the_knot_velocities() {
-    use gait_optimizer::gait::pattern::GaitPattern;
     let tmp = tempfile::tempdir().unwrap();
-    let path = repo().join("models/gaits/oli_walk.toml");
-    let text = std::fs::read_to_string(&path).unwrap();
-    let pattern = GaitPattern::load(&path).unwrap();
+    let (text, pattern) = oli_pattern();
     // Mid-phase knots for every joint (`joint_peaks` off) in both.
-    let g = tmp.path().join("flat.toml");
-    std::fs::write(
-        &g,
-        format!("{text}\n[problem]\npattern_rates = false\njoint_peaks = false\n"),
-    )
-    .unwrap();
-    let base = problem_with("physical", &tmp.path().join("base"), Some(&g));
+    let base = problem_with_lines(
+        "physical",
+        tmp.path(),
+        "base",
+        "pattern_rates = false\njoint_peaks = false\n",
+    );
     assert_eq!(base["config"]["pattern_rates"], false);
     // The physical default.
     let g = tmp.path().join("mid.toml");
@@ -467,20 +480,13 @@ fn without_peaks(text: &str) -> String {
 /// the segments being the joint's own. A pattern without peaks is refused before solving, naming the field.
 #[test]
 fn joint_peaks_give_each_joint_its_own_knot() {
-    use gait_optimizer::gait::pattern::GaitPattern;
     let tmp = tempfile::tempdir().unwrap();
-    let path = repo().join("models/gaits/oli_walk.toml");
-    let text = std::fs::read_to_string(&path).unwrap();
-    let pattern = GaitPattern::load(&path).unwrap();
-    let g = tmp.path().join("knot_rates.toml");
-    std::fs::write(&g, format!("{text}\n[problem]\npattern_rates = false\n")).unwrap();
-    let p = problem_with("physical", &tmp.path().join("peaks"), Some(&g));
+    let (text, pattern) = oli_pattern();
+    let p = problem_with_lines("physical", tmp.path(), "peaks", "pattern_rates = false\n");
     assert_eq!(p["config"]["joint_peaks"], true);
     // The phase-end postures: the last node's reference of each phase with mid-phase knots (a joint's peak
     // can come after a short phase's last node).
-    let g = tmp.path().join("mid.toml");
-    std::fs::write(&g, format!("{text}\n[problem]\njoint_peaks = false\n")).unwrap();
-    let mid = problem_with("physical", &tmp.path().join("mid"), Some(&g));
+    let mid = problem_with_lines("physical", tmp.path(), "mid", "joint_peaks = false\n");
     let nq = p["nq"].as_u64().unwrap() as usize;
     let names: Vec<String> = p["joint_names"]
         .as_array()
@@ -557,15 +563,10 @@ fn joint_peaks_give_each_joint_its_own_knot() {
 
 #[test]
 fn knot_fit_records_how_far_the_contacts_moved_the_knots() {
-    use gait_optimizer::gait::pattern::GaitPattern;
     let tmp = tempfile::tempdir().unwrap();
-    let path = repo().join("models/gaits/oli_walk.toml");
-    let text = std::fs::read_to_string(&path).unwrap();
-    let pattern = GaitPattern::load(&path).unwrap();
+    let (_, pattern) = oli_pattern();
     // Without peak knots, each node's posture reference is its phase's mid or end knot as fitted.
-    let g = tmp.path().join("mid.toml");
-    std::fs::write(&g, format!("{text}\n[problem]\njoint_peaks = false\n")).unwrap();
-    let p = problem_with("physical", &tmp.path().join("mid"), Some(&g));
+    let p = problem_with_lines("physical", tmp.path(), "mid", "joint_peaks = false\n");
     let nq = p["nq"].as_u64().unwrap() as usize;
     let names: Vec<&str> = p["joint_names"]
         .as_array()
