@@ -57,6 +57,16 @@ fn problem_with_lines(preset: &str, dir: &Path, name: &str, lines: &str) -> Valu
     problem_with(preset, &dir.join(name), Some(&g))
 }
 
+/// The problem's joint names (`joint_names` of problem.json), in its order.
+fn joint_names(p: &Value) -> Vec<String> {
+    p["joint_names"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n.as_str().unwrap().to_string())
+        .collect()
+}
+
 fn cost<'a>(node: &'a Value, name: &str) -> Option<&'a Value> {
     node["costs"]
         .as_array()
@@ -126,7 +136,7 @@ fn physical_options_are_in_the_problem_and_paper_keeps_its_costs() {
 #[test]
 fn a_bad_joint_range_is_refused_before_solving() {
     let tmp = tempfile::tempdir().unwrap();
-    let text = std::fs::read_to_string(repo().join("models/gaits/oli_walk.toml")).unwrap();
+    let (text, _) = oli_pattern();
     for (name, table, needles) in [
         (
             "unknown.toml",
@@ -173,15 +183,13 @@ fn a_bad_joint_range_is_refused_before_solving() {
 #[test]
 fn physical_posture_rates_follow_the_knots_and_paper_keeps_zero() {
     let tmp = tempfile::tempdir().unwrap();
-    let text = std::fs::read_to_string(repo().join("models/gaits/oli_walk.toml")).unwrap();
-    let flat = tmp.path().join("flat.toml");
-    std::fs::write(
-        &flat,
-        format!("{text}\n[problem]\npattern_rates = false\njoint_peaks = false\n"),
-    )
-    .unwrap();
     for preset in ["physical", "paper"] {
-        let p = problem_with(preset, &tmp.path().join(preset), Some(&flat));
+        let p = problem_with_lines(
+            preset,
+            tmp.path(),
+            preset,
+            "pattern_rates = false\njoint_peaks = false\n",
+        );
         let (nq, nv) = (
             p["nq"].as_u64().unwrap() as usize,
             p["nv"].as_u64().unwrap() as usize,
@@ -312,17 +320,10 @@ fn pattern_rates_shape_the_knot_rate_with_the_knot_velocities() {
     );
     assert_eq!(base["config"]["pattern_rates"], false);
     // The physical default.
-    let g = tmp.path().join("mid.toml");
-    std::fs::write(&g, format!("{text}\n[problem]\njoint_peaks = false\n")).unwrap();
-    let shaped = problem_with("physical", &tmp.path().join("shaped"), Some(&g));
+    let shaped = problem_with_lines("physical", tmp.path(), "shaped", "joint_peaks = false\n");
     assert_eq!(shaped["config"]["pattern_rates"], true);
     let nq = base["nq"].as_u64().unwrap() as usize;
-    let names: Vec<String> = base["joint_names"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|n| n.as_str().unwrap().to_string())
-        .collect();
+    let names = joint_names(&base);
     // Pattern joint rates in the problem's joint order.
     let rates = |v: &[f64]| -> Vec<f64> {
         names
@@ -488,12 +489,7 @@ fn joint_peaks_give_each_joint_its_own_knot() {
     // can come after a short phase's last node).
     let mid = problem_with_lines("physical", tmp.path(), "mid", "joint_peaks = false\n");
     let nq = p["nq"].as_u64().unwrap() as usize;
-    let names: Vec<String> = p["joint_names"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|n| n.as_str().unwrap().to_string())
-        .collect();
+    let names = joint_names(&p);
     let nodes = p["nodes"].as_array().unwrap();
     let reference = |n: &Value| -> Vec<f64> {
         cost(n, "posture").unwrap()["residual"]["reference"]
@@ -568,12 +564,7 @@ fn knot_fit_records_how_far_the_contacts_moved_the_knots() {
     // Without peak knots, each node's posture reference is its phase's mid or end knot as fitted.
     let p = problem_with_lines("physical", tmp.path(), "mid", "joint_peaks = false\n");
     let nq = p["nq"].as_u64().unwrap() as usize;
-    let names: Vec<&str> = p["joint_names"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|n| n.as_str().unwrap())
-        .collect();
+    let names = joint_names(&p);
     let nodes = p["nodes"].as_array().unwrap();
     let floats = |v: &Value| -> Vec<f64> {
         v.as_array()
@@ -618,7 +609,7 @@ fn knot_fit_records_how_far_the_contacts_moved_the_knots() {
         for (j, name) in names.iter().enumerate() {
             let pj = pattern.joint_names.iter().position(|m| m == name).unwrap();
             let (a, b) = (raw[7 + pj].to_degrees(), fitted[7 + j].to_degrees());
-            match joints.iter().find(|e| e["joint"] == *name) {
+            match joints.iter().find(|e| e["joint"] == name.as_str()) {
                 Some(e) => {
                     listed += 1;
                     largest = largest.max((b - a).abs());

@@ -13,7 +13,7 @@ use gait_optimizer::gait::model_joint_names;
 use gait_optimizer::gait::mot::trajectory_to_mot;
 use gait_optimizer::gait::pattern::{GaitPattern, TimeScaling};
 use gait_optimizer::gait::problem::{
-    GaitProblem, KnotFit, Preset, ProblemConfig, build_gait_problem,
+    GaitProblem, JointShift, KnotFit, Preset, ProblemConfig, build_gait_problem,
 };
 use gait_optimizer::gait::trajectory::Gains;
 use gait_optimizer::model::{ModelDescription, Subject};
@@ -342,8 +342,7 @@ const KNOT_FIT_LARGE_DEG: f64 = 5.0;
 /// One line on how far the contact fit moved the pattern's knot postures (`problem.json`: `knot_fit`), or
 /// `None` when it moved no joint.
 fn knot_fit_line(fits: &[KnotFit]) -> Option<String> {
-    let change =
-        |j: &gait_optimizer::gait::problem::JointShift| (j.fitted_deg - j.pattern_deg).abs();
+    let change = |j: &JointShift| (j.fitted_deg - j.pattern_deg).abs();
     let (f, j) = fits
         .iter()
         .flat_map(|f| f.joints.iter().map(move |j| (f, j)))
@@ -358,7 +357,7 @@ fn knot_fit_line(fits: &[KnotFit]) -> Option<String> {
         j.joint,
         j.pattern_deg,
         j.fitted_deg,
-        f.knot,
+        f.knot.name(),
         f.phase,
         f.phase_name,
         fits.len()

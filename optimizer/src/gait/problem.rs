@@ -681,6 +681,29 @@ pub struct JointShift {
     pub fitted_deg: f64,
 }
 
+/// A knot posture of a phase, in time order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Knot {
+    /// The initial state, on phase 1's contacts.
+    Start,
+    /// The mid-phase knot, on the phase's contacts.
+    Mid,
+    /// The phase-end target, on the phase's contacts and those the next phase creates.
+    End,
+}
+
+impl Knot {
+    /// The name used in files (`start`, `mid`, `end`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Knot::Start => "start",
+            Knot::Mid => "mid",
+            Knot::End => "end",
+        }
+    }
+}
+
 /// How far the contact fit ([`make_consistent`]) moved one of the pattern's knot postures: the trial's
 /// posture played on a rigid foot laid flat (or on its points) is not quite on the floor, and the least
 /// change that puts it there lands mostly on the ankle, subtalar and hip angles.
@@ -690,9 +713,8 @@ pub struct KnotFit {
     pub phase: usize,
     /// Its name in the pattern.
     pub phase_name: String,
-    /// `start` (the initial state, on phase 1's contacts), `mid` (the mid-phase knot) or `end` (the phase-end
-    /// target, on the phase's contacts and those the next phase creates).
-    pub knot: &'static str,
+    /// Which knot of the phase.
+    pub knot: Knot,
     /// Change of the base position (m), after the base was shifted onto the contacts.
     pub base_translation_m: f64,
     /// Change of the base orientation (deg).
@@ -708,7 +730,7 @@ impl KnotFit {
     fn new(
         m: &Model,
         (phase, phase_name): (usize, &str),
-        knot: &'static str,
+        knot: Knot,
         raw: &DVector<f64>,
         fitted: &DVector<f64>,
     ) -> Self {
@@ -1159,7 +1181,7 @@ pub fn build_gait_problem(
     let mut knot_fits = vec![KnotFit::new(
         m,
         (1, &pattern.phases[0].name),
-        "start",
+        Knot::Start,
         &q0_pattern,
         &q0,
     )];
@@ -1184,7 +1206,7 @@ pub fn build_gait_problem(
             let raw = q.clone();
             let mut v = DVector::zeros(m.nv);
             make_consistent(m, &mut data, &mut q, &mut v, &fit, false);
-            knot_fits.push(KnotFit::new(m, (p + 1, &ph.name), "end", &raw, &q));
+            knot_fits.push(KnotFit::new(m, (p + 1, &ph.name), Knot::End, &raw, &q));
         }
         boundary_q.push(q);
     }
@@ -1199,7 +1221,7 @@ pub fn build_gait_problem(
                     let raw = q.clone();
                     let mut v = DVector::zeros(m.nv);
                     make_consistent(m, &mut data, &mut q, &mut v, &phase_contacts[p], false);
-                    knot_fits.push(KnotFit::new(m, (p + 1, &ph.name), "mid", &raw, &q));
+                    knot_fits.push(KnotFit::new(m, (p + 1, &ph.name), Knot::Mid, &raw, &q));
                 }
                 Some((mid.fraction, q))
             }
@@ -1895,8 +1917,7 @@ pub fn build_gait_problem(
             }
         }
     }
-    let rank = |k: &str| ["start", "mid", "end"].iter().position(|r| *r == k);
-    knot_fits.sort_by_key(|f| (f.phase, rank(f.knot)));
+    knot_fits.sort_by_key(|f| (f.phase, f.knot));
     Ok(GaitProblem {
         model,
         pattern: pattern.clone(),
