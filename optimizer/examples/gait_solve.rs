@@ -65,20 +65,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (xs, us) = (s.xs.clone(), s.us.clone());
     let traj = gp.trajectory(&xs, &us);
     let deg = 180.0 / std::f64::consts::PI;
-    for j in [
-        "hip_flexion_r",
-        "hip_adduction_r",
-        "hip_rotation_r",
-        "knee_angle_r",
-        "ankle_angle_r",
-        "subtalar_angle_r",
-        "hip_flexion_l",
-        "hip_adduction_l",
-        "hip_rotation_l",
-        "knee_angle_l",
-        "ankle_angle_l",
-        "subtalar_angle_l",
-    ] {
+    for j in gait_optimizer::analysis::Joint::TABLE_I_COORDINATES {
         let i = traj.joint(j).unwrap();
         let vals: Vec<f64> = traj.q.iter().map(|q| q[7 + i] * deg).collect();
         let (lo, hi) = vals

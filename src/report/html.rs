@@ -1,6 +1,8 @@
 //! `report.html`: one self-contained page (inline CSS, figures embedded as base64 PNG data URIs), so that it
 //! opens offline and can be mailed as one file.
 
+use base64::Engine;
+use base64::engine::general_purpose::STANDARD as BASE64;
 use super::{Figure, Section};
 
 /// Escapes text for HTML.
@@ -31,29 +33,6 @@ fn inline(s: &str) -> String {
             }
         })
         .collect()
-}
-
-/// Standard base64 (RFC 4648, with padding).
-pub fn base64(data: &[u8]) -> String {
-    const A: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    let mut o = String::with_capacity(data.len().div_ceil(3) * 4);
-    for ch in data.chunks(3) {
-        let b = [ch[0], *ch.get(1).unwrap_or(&0), *ch.get(2).unwrap_or(&0)];
-        let n = (u32::from(b[0]) << 16) | (u32::from(b[1]) << 8) | u32::from(b[2]);
-        o.push(A[(n >> 18) as usize & 63] as char);
-        o.push(A[(n >> 12) as usize & 63] as char);
-        o.push(if ch.len() > 1 {
-            A[(n >> 6) as usize & 63] as char
-        } else {
-            '='
-        });
-        o.push(if ch.len() > 2 {
-            A[n as usize & 63] as char
-        } else {
-            '='
-        });
-    }
-    o
 }
 
 const STYLE: &str = "body{font-family:sans-serif;max-width:1250px;margin:2em auto;padding:0 1em;color:#222}\
@@ -93,7 +72,7 @@ pub fn render(sections: &[Section], figures: &[Figure]) -> String {
             if let Some(f) = figures.iter().find(|f| &f.name == name) {
                 o.push_str(&format!(
                     "<figure id=\"{n}\"><img alt=\"{n}\" width=\"{w}\" height=\"{h}\" src=\"data:image/png;base64,{}\">\n<figcaption>{}</figcaption></figure>\n",
-                    base64(&f.png),
+                    BASE64.encode(&f.png),
                     inline(&f.caption),
                     n = escape(name),
                     w = f.size.0,
@@ -109,22 +88,6 @@ pub fn render(sections: &[Section], figures: &[Figure]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn base64_matches_rfc4648_vectors() {
-        let cases = [
-            ("", ""),
-            ("f", "Zg=="),
-            ("fo", "Zm8="),
-            ("foo", "Zm9v"),
-            ("foob", "Zm9vYg=="),
-            ("fooba", "Zm9vYmE="),
-            ("foobar", "Zm9vYmFy"),
-        ];
-        for (i, o) in cases {
-            assert_eq!(base64(i.as_bytes()), o);
-        }
-    }
 
     #[test]
     fn html_is_escaped() {

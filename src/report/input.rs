@@ -228,30 +228,38 @@ pub fn read_subject(dir: &Path) -> Result<SubjectInput> {
     })
 }
 
-/// A comma-separated table: header and numeric columns (by name); `file` labels errors.
+/// A comma-separated table: header and numeric columns (by name); `file` labels errors. Blank lines and lines
+/// starting with `#` are skipped.
 fn parse_numeric_csv(text: &str, file: &str) -> Result<(Vec<String>, Vec<Vec<f64>>)> {
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty() && !l.starts_with('#'));
-    let (_, header) = lines
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .comment(Some(b'#'))
+        .trim(csv::Trim::All)
+        .flexible(true)
+        .from_reader(text.as_bytes());
+    let mut records = reader.records().filter(|r| {
+        // A line of blanks only is skipped, as an empty one is.
+        !matches!(r, Ok(rec) if rec.len() == 1 && rec[0].is_empty())
+    });
+    let header = records
         .next()
-        .with_context(|| format!("{file}: empty file (no header)"))?;
-    let cols: Vec<String> = header.split(',').map(|c| c.trim().to_string()).collect();
+        .with_context(|| format!("{file}: empty file (no header)"))?
+        .with_context(|| format!("{file}: unreadable header"))?;
+    let cols: Vec<String> = header.iter().map(str::to_string).collect();
     let mut data = vec![Vec::new(); cols.len()];
-    for (i, line) in lines {
-        let vals: Vec<&str> = line.split(',').map(str::trim).collect();
-        if vals.len() != cols.len() {
+    for rec in records {
+        let rec = rec.with_context(|| format!("{file}: unreadable line"))?;
+        let line = rec.position().map_or(0, |p| p.line());
+        if rec.len() != cols.len() {
             bail!(
-                "{file}: line {}: {} values, the header has {}",
-                i + 1,
-                vals.len(),
+                "{file}: line {line}: {} values, the header has {}",
+                rec.len(),
                 cols.len()
             );
         }
-        for (j, s) in vals.iter().enumerate() {
+        for (j, s) in rec.iter().enumerate() {
             // Boolean and text columns (e.g. `accepted`) are read as 1/0/NaN; only the columns used must be numbers.
-            let v = match *s {
+            let v = match s {
                 "true" => 1.0,
                 "false" => 0.0,
                 _ => s.parse::<f64>().unwrap_or(f64::NAN),

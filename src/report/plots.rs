@@ -594,15 +594,7 @@ fn skeleton(
 ) -> Vec<([f64; 3], [f64; 3], Option<Side>)> {
     forward_kinematics(model, data, q);
     update_frame_placements(model, data);
-    let side_of = |name: &str| {
-        if name.ends_with("_r") {
-            Some(Side::Right)
-        } else if name.ends_with("_l") {
-            Some(Side::Left)
-        } else {
-            None
-        }
-    };
+    let side_of = gait_optimizer::analysis::gait_cycles::name_side;
     let p = |v: &nalgebra::Vector3<f64>| [v.x, v.y, v.z];
     let mut segs = Vec::new();
     for i in 2..model.njoints {

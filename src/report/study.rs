@@ -15,20 +15,7 @@ use serde_json::{Value, json};
 use super::plots::{FAMILY, ensure_font};
 
 /// The Table I joints (right then left), as in `summary.json`'s `gait.rom_deg`.
-pub const ROM_JOINTS: [&str; 12] = [
-    "hip_flexion_r",
-    "hip_adduction_r",
-    "hip_rotation_r",
-    "knee_angle_r",
-    "ankle_angle_r",
-    "subtalar_angle_r",
-    "hip_flexion_l",
-    "hip_adduction_l",
-    "hip_rotation_l",
-    "knee_angle_l",
-    "ankle_angle_l",
-    "subtalar_angle_l",
-];
+pub const ROM_JOINTS: [&str; 12] = gait_optimizer::analysis::Joint::TABLE_I_COORDINATES;
 
 /// Whether `dir` holds a study output (a `study.json` of kind `gaitopt-study`).
 pub fn is_study(dir: &Path) -> bool {

@@ -11,6 +11,7 @@ pub const DEFAULT_VALIDATION_NAME: &str = "models/validation.toml (built in)";
 
 /// Why the validation settings could not be read.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum ValidationConfigError {
     /// The file could not be read.
     #[error("{file}: cannot read")]

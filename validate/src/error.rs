@@ -8,6 +8,7 @@ use gait_optimizer::multibody::UrdfError;
 
 /// Why an output directory could not be validated.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum ValidateError {
     /// A file or directory could not be read.
     #[error("{file}: cannot read")]

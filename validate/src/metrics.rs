@@ -4,6 +4,7 @@
 
 use crate::plan::{Plan, side_of};
 use crate::replay::RunRecord;
+use gait_optimizer::gait::foot::Side;
 use gait_optimizer::gait::trajectory::FOOT_POINTS;
 pub use gait_optimizer::outputs::{GrfReport, LandingReport, ModeReport, PhaseReport};
 use nalgebra::{Matrix3, Vector3};
@@ -74,7 +75,7 @@ pub fn mode_report(
         swing: Vec::with_capacity(ns),
         cop: Vec::with_capacity(ns),
     };
-    let foot_in_contact = |k: usize, side: char| {
+    let foot_in_contact = |k: usize, side: Side| {
         let k = k.min(n - 1);
         tr.contact_frames
             .iter()
@@ -206,18 +207,18 @@ pub fn mode_report(
 fn landings(
     plan: &Plan,
     rec: &RunRecord,
-    foot_in_contact: &dyn Fn(usize, char) -> bool,
+    foot_in_contact: &dyn Fn(usize, Side) -> bool,
 ) -> Vec<LandingReport> {
     let tr = &plan.traj;
     let (n, ns) = (plan.nodes(), rec.samples.len());
     let mut landings = Vec::new();
     for k in 1..ns.min(n) {
-        for side in ['r', 'l'] {
+        for side in Side::BOTH {
             if foot_in_contact(k, side) && !foot_in_contact(k - 1, side) {
                 let err = |point: &str| {
                     let i = FOOT_POINTS
                         .iter()
-                        .position(|p| *p == format!("{point}_{side}"))
+                        .position(|p| *p == format!("{point}_{}", side.suffix()))
                         .expect("heel and toe of both feet");
                     (rec.samples[k].feet[i] - tr.feet[k][i]).norm() * 100.0
                 };
@@ -225,7 +226,7 @@ fn landings(
                     node: k,
                     time: tr.time[k],
                     phase: tr.phase[k],
-                    foot: if side == 'r' { "right" } else { "left" }.into(),
+                    foot: side.name().into(),
                     heel_cm: err("heel"),
                     toe_cm: err("toe"),
                 });

@@ -24,6 +24,7 @@ pub const SUPPORTED_VERSION: i32 = 222;
 
 /// Why a MuJoCo operation failed.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum MujocoError {
     /// The library and the header it was compiled against disagree, or are not 2.2.2.
     #[error(

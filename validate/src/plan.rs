@@ -270,16 +270,8 @@ impl Plan {
     }
 }
 
-/// Which foot a frame or point belongs to, from its name's `_r`/`_l` suffix.
-pub fn side_of(name: &str) -> Option<char> {
-    if name.ends_with("_r") {
-        Some('r')
-    } else if name.ends_with("_l") {
-        Some('l')
-    } else {
-        None
-    }
-}
+/// Which foot a frame or point belongs to, from its name's `_r`/`_l` suffix (the optimizer's one parse).
+pub use gait_optimizer::gait::foot::side_of_name as side_of;
 
 fn max_opt(a: Option<f64>, b: f64) -> Option<f64> {
     Some(a.map_or(b, |a| a.max(b)))

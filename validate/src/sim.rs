@@ -12,6 +12,7 @@ use gait_optimizer::algorithms::{
     ReferenceFrame, forward_kinematics_acc, frame_acceleration, frame_velocity,
     update_frame_placements,
 };
+use gait_optimizer::gait::foot::Side;
 use gait_optimizer::gait::trajectory::FOOT_POINTS;
 use gait_optimizer::multibody::Model;
 use nalgebra::{DVector, Vector3};
@@ -303,11 +304,10 @@ pub const FOOT_LEFT: usize = 1;
 /// The foot of a contact frame from its name's side suffix (`heel_r` → right, `sole_l` → left; see
 /// [`crate::plan::side_of`]).
 pub fn foot_of_frame(frame: &str) -> Option<usize> {
-    match crate::plan::side_of(frame) {
-        Some('r') => Some(FOOT_RIGHT),
-        Some('l') => Some(FOOT_LEFT),
-        _ => None,
-    }
+    crate::plan::side_of(frame).map(|side| match side {
+        Side::Right => FOOT_RIGHT,
+        Side::Left => FOOT_LEFT,
+    })
 }
 
 /// Writes the contact wrenches `forces` (one `[f; τ]` per contact frame of the trajectory, world-aligned, at

@@ -9,17 +9,11 @@
 
 use gait_optimizer::algorithms::configuration::neutral;
 use gait_optimizer::algorithms::contact::ContactKind;
-use gait_optimizer::algorithms::contact::RigidContact;
 use gait_optimizer::algorithms::{center_of_mass, forward_kinematics, update_frame_placements};
 use gait_optimizer::gait::trajectory::{FOOT_POINTS, Gains, Trajectory};
 use gait_optimizer::multibody::{Data, Model, ModelError};
-use gait_optimizer::ocp::contact_fwd::{DifferentialContactFwdDynamics, NamedContact};
-use gait_optimizer::ocp::costs::residuals::{
-    ResidualComPosition, ResidualContactForce, ResidualControl, ResidualState,
-};
-use gait_optimizer::ocp::costs::{Activation, CostSum};
+use gait_optimizer::ocp::ShootingProblem;
 use gait_optimizer::ocp::integrated::IntegratedActionModel;
-use gait_optimizer::ocp::{ActionModel, ShootingProblem, State};
 use gait_optimizer::solvers::{SolveResult, Solver, SolverKind};
 use nalgebra::{DVector, Vector3};
 use std::sync::Arc;
@@ -27,8 +21,7 @@ use std::sync::Arc;
 /// The weight of the sole-wrench regularization of [`standing_plan`] (per N²).
 pub const FORCE_WEIGHT: f64 = 1e-2;
 
-/// The contact frames of the standing problem, in its order.
-pub const STANDING_CONTACTS: [&str; 2] = ["sole_r", "sole_l"];
+pub use gait_optimizer::ocp::standing::STANDING_CONTACTS;
 
 /// The neutral pose with both soles level: each `ankle_angle_<side>` turned (Newton on the pitch of
 /// `sole_<side>`'s normal) until the normal has no forward component, then the base lowered or raised so that the
@@ -81,13 +74,11 @@ pub fn flat_standing_state(model: &Model, floor_height: f64) -> Result<DVector<f
     Ok(x)
 }
 
-/// The optimizer's standing problem (`gait_optimizer::ocp::standing::standing_problem`: `nodes` running nodes of
-/// `dt`, both soles in 6D contact at their placements of `x0`, Baumgarte gains [100, 20], CoM tracking of
-/// `x0`'s CoM + `com_shift` (weight 1e4), state regularization towards `x0` (0.1, 10 at the terminal node),
-/// torque regularization (1e-3)), from a given `x0`, plus a regularization of each sole's wrench (in the sole
-/// frame) towards half the body weight straight up, weighted by `force_weight` (per N²): without it the optimum
-/// squeezes the floor with large tangential forces (|f_t|/f_z up to 0.86) and rolls the soles (n_x), which
-/// MuJoCo's feet (spheres at heel, sole and toe, ± a few cm across the foot) resist only within their width.
+/// The optimizer's standing problem from a given `x0`, with the soles' wrenches regularized towards half the
+/// body weight straight up, weighted by `force_weight` (per N²; `gait_optimizer::ocp::standing::
+/// standing_problem_from`): without it the optimum squeezes the floor with large tangential forces
+/// (|f_t|/f_z up to 0.86) and rolls the soles (n_x), which MuJoCo's feet (spheres at heel, sole and toe, ± a few
+/// cm across the foot) resist only within their width.
 pub fn standing_problem_from(
     model: Arc<Model>,
     x0: DVector<f64>,
@@ -96,81 +87,14 @@ pub fn standing_problem_from(
     com_shift: Vector3<f64>,
     force_weight: f64,
 ) -> Result<ShootingProblem, ModelError> {
-    let q0 = x0.rows(0, model.nq).into_owned();
-    let mut d = Data::new(&model);
-    let com_target = center_of_mass(&model, &mut d, &q0) + com_shift;
-    forward_kinematics(&model, &mut d, &q0);
-    update_frame_placements(&model, &mut d);
-    let contacts: Vec<NamedContact> = STANDING_CONTACTS
-        .iter()
-        .map(|&n| {
-            let frame = model.get_frame_id(n)?;
-            Ok(NamedContact {
-                name: n.into(),
-                contact: RigidContact {
-                    kind: ContactKind::Placement6D,
-                    frame,
-                    reference: d.o_mf[frame],
-                    gains: [100.0, 20.0],
-                },
-            })
-        })
-        .collect::<Result<_, ModelError>>()?;
-    let state = State::multibody(model.clone());
-    let nu = model.nu();
-    let half_weight = 0.5 * model.total_mass() * model.gravity.linear.norm();
-    let costs = |terminal: bool| {
-        let mut c = CostSum::new();
-        c.add(
-            "com",
-            Box::new(ResidualComPosition::new(model.clone(), com_target)),
-            Activation::Quadratic,
-            1e4,
-        );
-        c.add(
-            "posture",
-            Box::new(ResidualState {
-                state: state.clone(),
-                reference: x0.clone(),
-            }),
-            Activation::Quadratic,
-            if terminal { 10.0 } else { 0.1 },
-        );
-        if !terminal {
-            for (i, name) in STANDING_CONTACTS.iter().enumerate() {
-                c.add(
-                    format!("force_{name}"),
-                    Box::new(ResidualContactForce::new(
-                        i,
-                        DVector::from_column_slice(&[0.0, 0.0, half_weight, 0.0, 0.0, 0.0]),
-                    )),
-                    Activation::Quadratic,
-                    force_weight,
-                );
-            }
-            c.add(
-                "torque",
-                Box::new(ResidualControl {
-                    reference: DVector::zeros(nu),
-                }),
-                Activation::Quadratic,
-                1e-3,
-            );
-        }
-        c
-    };
-    let running: Vec<Arc<dyn ActionModel>> = (0..nodes)
-        .map(|_| {
-            let diff =
-                DifferentialContactFwdDynamics::new(model.clone(), contacts.clone(), costs(false));
-            Arc::new(IntegratedActionModel::euler(diff, dt)) as Arc<dyn ActionModel>
-        })
-        .collect();
-    let terminal = Arc::new(IntegratedActionModel::euler(
-        DifferentialContactFwdDynamics::new(model.clone(), contacts, costs(true)),
+    gait_optimizer::ocp::standing::standing_problem_from(
+        model,
+        x0,
+        nodes,
         dt,
-    ));
-    Ok(ShootingProblem::new(x0, running, terminal))
+        com_shift,
+        Some(force_weight),
+    )
 }
 
 /// Solves the standing problem from [`flat_standing_state`] (floor at 0) (`nodes` nodes of `dt`, CoM moved by `com_shift`, at most `max_iter` FDDP

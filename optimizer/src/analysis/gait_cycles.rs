@@ -61,6 +61,7 @@ use super::summary::{
 };
 use super::{AnalysisError, CYCLE_POINTS};
 use crate::gait::events::{EventKind, FootContact, Side as EventSide, events_from_contacts};
+use crate::gait::foot::{FootFrame, FootPart, side_of_name};
 use crate::gait::trajectory::Trajectory;
 
 /// |g| of the optimizer's model (m/s², [`crate::model::pose::GRAVITY`]): the body weight of the plan's GRFs.
@@ -111,21 +112,12 @@ impl CycleEvents {
 /// The foot a contact frame belongs to and what of it touches: `(side, heel, toe)`; `None` for a frame without
 /// side suffix.
 pub fn contact_foot(frame: &str) -> Option<(Side, bool, bool)> {
-    let side = if frame.ends_with("_r") {
-        Side::Right
-    } else if frame.ends_with("_l") {
-        Side::Left
-    } else {
-        return None;
-    };
-    let (heel, toe) = if frame.starts_with("heel") {
-        (true, false)
-    } else if frame.starts_with("toe") {
-        (false, true)
-    } else {
-        (true, true)
-    };
-    Some((side, heel, toe))
+    let f = FootFrame::parse(frame)?;
+    Some((
+        analysis_side(f.side),
+        f.part != FootPart::Toe,
+        f.part != FootPart::Heel,
+    ))
 }
 
 /// Contact state of each foot at nodes `0 … N − 1` from the non-zero force columns (`[right, left]`).
@@ -391,10 +383,19 @@ pub fn clinical_angles(traj: &Trajectory) -> BTreeMap<String, Vec<f64>> {
 
 /// The side whose cycle a named signal is normalized on: `_l` → left, anything else → right.
 pub fn side_of(name: &str) -> Side {
-    if name.ends_with("_l") {
-        Side::Left
-    } else {
-        Side::Right
+    name_side(name).unwrap_or(Side::Right)
+}
+
+/// The side of a frame, joint or signal name from its `_r` / `_l` suffix; `None` without one.
+pub fn name_side(name: &str) -> Option<Side> {
+    side_of_name(name).map(analysis_side)
+}
+
+/// The analysis' side of the gait's (the two enums serialize differently: `r`/`l` and `right`/`left`).
+fn analysis_side(side: EventSide) -> Side {
+    match side {
+        EventSide::Right => Side::Right,
+        EventSide::Left => Side::Left,
     }
 }
 

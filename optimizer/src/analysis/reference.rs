@@ -123,6 +123,22 @@ impl Joint {
         format!("{}_{}", self.coordinate(), side.code())
     }
 
+    /// The twelve Table I coordinates with side suffix, right then left, each side in the paper's order.
+    pub const TABLE_I_COORDINATES: [&'static str; 12] = [
+        "hip_flexion_r",
+        "hip_adduction_r",
+        "hip_rotation_r",
+        "knee_angle_r",
+        "ankle_angle_r",
+        "subtalar_angle_r",
+        "hip_flexion_l",
+        "hip_adduction_l",
+        "hip_rotation_l",
+        "knee_angle_l",
+        "ankle_angle_l",
+        "subtalar_angle_l",
+    ];
+
     /// The joint whose coordinate name (without suffix) is `name`.
     pub fn from_coordinate(name: &str) -> Option<Joint> {
         Joint::ALL.into_iter().find(|j| j.coordinate() == name)
@@ -769,4 +785,18 @@ fn number(
 fn side(r: &csv::StringRecord, i: usize, file: &str, line: usize) -> Result<Side, AnalysisError> {
     let s = field(r, i);
     Side::parse(s).ok_or_else(|| format_err(file, line, format!("side `{s}` is neither r nor l")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn table_i_coordinates_are_the_joints_by_side() {
+        let built: Vec<String> = Side::ALL
+            .iter()
+            .flat_map(|&s| Joint::ALL.iter().map(move |j| j.coordinate_of(s)))
+            .collect();
+        assert_eq!(built, Joint::TABLE_I_COORDINATES);
+    }
 }

@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use super::events::Side;
+use super::foot::FootFrame;
 use super::mot::base_pose_to_opensim;
 use super::trajectory::Trajectory;
 use crate::model::pose::GRAVITY;
@@ -93,17 +94,9 @@ pub enum FiguresError {
     },
 }
 
-/// The foot a contact frame belongs to, from its name (`sole_r`, `heel_l`, …).
+/// The foot a contact frame belongs to, from its name (`sole_r`, `heel_l`, …): [`FootFrame::parse`]'s side.
 pub fn contact_side(frame: &str) -> Option<Side> {
-    let (part, side) = frame.rsplit_once('_')?;
-    if !matches!(part, "sole" | "heel" | "toe") {
-        return None;
-    }
-    match side {
-        "r" => Some(Side::Right),
-        "l" => Some(Side::Left),
-        _ => None,
-    }
+    FootFrame::parse(frame).map(|f| f.side)
 }
 
 fn unwrap_degrees(x: &[f64]) -> Vec<f64> {
@@ -137,6 +130,76 @@ pub fn gait_figures(
     contacts: &[Vec<String>],
     mass: f64,
 ) -> Result<GaitFigures, FiguresError> {
+    check_inputs(traj, contacts, mass)?;
+    let n = traj.len();
+    let on = foot_contacts(traj, contacts)?;
+    let t0 = traj.time[0];
+    let stride_time = traj.time[n - 1] - t0;
+    let (mut right, mut left, mut double) = (0.0, 0.0, 0.0);
+    for k in 0..n - 1 {
+        let dt = traj.time[k + 1] - traj.time[k];
+        let [r, l] = on[k];
+        if r {
+            right += dt;
+        }
+        if l {
+            left += dt;
+        }
+        if r && l {
+            double += dt;
+        }
+    }
+    let pct = |x: f64| 100.0 * x / stride_time;
+
+    // Stride and speed.
+    let heel = traj.feet[n - 1][0] - traj.feet[0][0];
+    let stride = Vector3::new(heel.x, heel.y, 0.0);
+    let stride_length = stride.norm();
+    let forward = if stride_length > 0.0 {
+        stride / stride_length
+    } else {
+        Vector3::x()
+    };
+    let speed = (traj.com[n - 1] - traj.com[0]).dot(&forward) / stride_time;
+
+    let clearance = |side: usize, toe: usize| min_toe_clearance(traj, &on, side, toe);
+    let (peak_torque_per_kg, max_torque_per_kg, max_torque_joint) = torque_peaks(traj, mass);
+    let rom_deg = ranges_of_motion(traj);
+
+    // Vertical ground reaction.
+    let weight = mass * -GRAVITY[2];
+    let peak_fz = traj
+        .forces
+        .iter()
+        .map(|f| f.iter().map(|w| w[2]).sum::<f64>())
+        .fold(f64::NEG_INFINITY, f64::max);
+
+    Ok(GaitFigures {
+        stride_time,
+        speed,
+        stride_length,
+        cadence: 120.0 / stride_time,
+        stance_percent: Sides {
+            left: pct(left),
+            right: pct(right),
+        },
+        double_support_percent: pct(double),
+        min_toe_clearance: Sides {
+            left: clearance(1, 3),
+            right: clearance(0, 1),
+        },
+        peak_torque_per_kg,
+        max_torque_per_kg,
+        max_torque_joint,
+        rom_deg,
+        peak_vertical_grf_bw: peak_fz / weight,
+    })
+}
+
+
+/// The trajectory is complete and finite, its times increase and its base quaternions are unit; the schedule has
+/// one entry per node and the mass is positive.
+fn check_inputs(traj: &Trajectory, contacts: &[Vec<String>], mass: f64) -> Result<(), FiguresError> {
     let input = FiguresError::Input;
     traj.check("trajectory").map_err(|e| input(e.to_string()))?;
     let n = traj.len();
@@ -188,7 +251,20 @@ pub fn gait_figures(
         }
     }
 
-    // Contact schedule → which foot touches at each node.
+    Ok(())
+}
+
+/// Which foot touches at each node (`[right, left]`), from the contact schedule.
+fn foot_contacts(
+    traj: &Trajectory,
+    contacts: &[Vec<String>],
+) -> Result<Vec<[bool; 2]>, FiguresError> {
+    let n = traj.len();
+    let node_err = |k: usize, what: String| FiguresError::Node {
+        node: k,
+        time: traj.time[k],
+        what,
+    };
     let mut on = vec![[false; 2]; n]; // [right, left]
     for (k, frames) in contacts.iter().enumerate() {
         for f in frames {
@@ -207,59 +283,37 @@ pub fn gait_figures(
         }
     }
 
-    let t0 = traj.time[0];
-    let stride_time = traj.time[n - 1] - t0;
-    let (mut right, mut left, mut double) = (0.0, 0.0, 0.0);
-    for k in 0..n - 1 {
-        let dt = traj.time[k + 1] - traj.time[k];
-        let [r, l] = on[k];
-        if r {
-            right += dt;
+    Ok(on)
+}
+
+/// A foot's lowest toe height over the middle of each of its airborne runs (`side`: 0 right, 1 left; `toe`: the
+/// index of its toe point in `traj.feet`).
+fn min_toe_clearance(traj: &Trajectory, on: &[[bool; 2]], side: usize, toe: usize) -> Option<f64> {
+    let n = traj.len();
+    let mut best: Option<f64> = None;
+    let mut k = 0;
+    while k < n {
+        if on[k][side] {
+            k += 1;
+            continue;
         }
-        if l {
-            left += dt;
+        let start = k;
+        while k < n && !on[k][side] {
+            k += 1;
         }
-        if r && l {
-            double += dt;
+        let len = k - start;
+        let skip = (CLEARANCE_EXCLUDED_FRACTION * len as f64).floor() as usize;
+        for i in (start + skip)..(k - skip) {
+            let z = traj.feet[i][toe].z;
+            best = Some(best.map_or(z, |b: f64| b.min(z)));
         }
     }
-    let pct = |x: f64| 100.0 * x / stride_time;
+    best
 
-    // Stride and speed.
-    let heel = traj.feet[n - 1][0] - traj.feet[0][0];
-    let stride = Vector3::new(heel.x, heel.y, 0.0);
-    let stride_length = stride.norm();
-    let forward = if stride_length > 0.0 {
-        stride / stride_length
-    } else {
-        Vector3::x()
-    };
-    let speed = (traj.com[n - 1] - traj.com[0]).dot(&forward) / stride_time;
+}
 
-    // Toe clearance: per foot, the middle of every run of airborne nodes.
-    let clearance = |side: usize, toe: usize| -> Option<f64> {
-        let mut best: Option<f64> = None;
-        let mut k = 0;
-        while k < n {
-            if on[k][side] {
-                k += 1;
-                continue;
-            }
-            let start = k;
-            while k < n && !on[k][side] {
-                k += 1;
-            }
-            let len = k - start;
-            let skip = (CLEARANCE_EXCLUDED_FRACTION * len as f64).floor() as usize;
-            for i in (start + skip)..(k - skip) {
-                let z = traj.feet[i][toe].z;
-                best = Some(best.map_or(z, |b: f64| b.min(z)));
-            }
-        }
-        best
-    };
-
-    // Torques.
+/// Each joint's peak |τ| per kilogram, and the largest of them with its joint.
+fn torque_peaks(traj: &Trajectory, mass: f64) -> (BTreeMap<String, f64>, f64, String) {
     let mut peak_torque_per_kg = BTreeMap::new();
     let mut max_torque_per_kg = 0.0;
     let mut max_torque_joint = String::new();
@@ -272,7 +326,11 @@ pub fn gait_figures(
         peak_torque_per_kg.insert(name.clone(), peak);
     }
 
-    // Ranges of motion.
+    (peak_torque_per_kg, max_torque_per_kg, max_torque_joint)
+}
+
+/// Each joint's range of motion and the pelvis's three angles' (degrees).
+fn ranges_of_motion(traj: &Trajectory) -> BTreeMap<String, f64> {
     let mut rom_deg = BTreeMap::new();
     for (j, name) in traj.joint_names.iter().enumerate() {
         rom_deg.insert(
@@ -297,34 +355,7 @@ pub fn gait_figures(
         rom_deg.insert(name.to_string(), range(unwrap_degrees(&series).into_iter()));
     }
 
-    // Vertical ground reaction.
-    let weight = mass * -GRAVITY[2];
-    let peak_fz = traj
-        .forces
-        .iter()
-        .map(|f| f.iter().map(|w| w[2]).sum::<f64>())
-        .fold(f64::NEG_INFINITY, f64::max);
-
-    Ok(GaitFigures {
-        stride_time,
-        speed,
-        stride_length,
-        cadence: 120.0 / stride_time,
-        stance_percent: Sides {
-            left: pct(left),
-            right: pct(right),
-        },
-        double_support_percent: pct(double),
-        min_toe_clearance: Sides {
-            left: clearance(1, 3),
-            right: clearance(0, 1),
-        },
-        peak_torque_per_kg,
-        max_torque_per_kg,
-        max_torque_joint,
-        rom_deg,
-        peak_vertical_grf_bw: peak_fz / weight,
-    })
+    rom_deg
 }
 
 #[cfg(test)]

@@ -28,6 +28,7 @@ pub const OSIM_GRAVITY: f64 = 9.81;
 
 /// Errors while exporting to OpenSim.
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum OsimExportError {
     /// The model description cannot be written as an OpenSim model.
     #[error("model description '{model}': {what}")]

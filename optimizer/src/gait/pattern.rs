@@ -320,6 +320,7 @@ pub struct GaitPattern {
 
 /// Errors while reading, writing, checking or scaling a pattern.
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum PatternError {
     /// The file could not be read.
     #[error("{file}: cannot read")]

@@ -303,6 +303,17 @@ impl ModelDescription {
         if self.name.trim().is_empty() {
             return Err(err("model".into(), "name is empty".into()));
         }
+        let body_names = self.validate_bodies(&err)?;
+        let mut coord_names: HashSet<&str> = HashSet::new();
+        self.validate_root(&body_names, &mut coord_names, &err)?;
+        let parent_of = self.validate_joints(&body_names, &mut coord_names, &err)?;
+        self.validate_tree(&parent_of, &err)?;
+        self.validate_frames(&body_names, &err)?;
+        self.validate_segments(&body_names, &err)
+    }
+
+    /// Each body's name, mass, CoM and inertia; returns the body names.
+    fn validate_bodies(&self, err: &dyn Fn(String, String) -> DescriptionError) -> Result<HashSet<&str>, DescriptionError> {
         // Bodies.
         let mut body_names: HashSet<&str> = HashSet::new();
         for b in &self.bodies {
@@ -354,6 +365,16 @@ impl ModelDescription {
                 }
             }
         }
+        Ok(body_names)
+    }
+
+    /// The root joint: its body, its rotation and its six coordinates, three rotations first.
+    fn validate_root<'s>(
+        &'s self,
+        body_names: &HashSet<&str>,
+        coord_names: &mut HashSet<&'s str>,
+        err: &dyn Fn(String, String) -> DescriptionError,
+    ) -> Result<(), DescriptionError> {
         // Root.
         let r = &self.root;
         let rel = format!("root joint '{}'", r.joint);
@@ -394,7 +415,6 @@ impl ModelDescription {
         {
             return Err(err(rel, "the three rotations must be listed first".into()));
         }
-        let mut coord_names: HashSet<&str> = HashSet::new();
         for c in &r.coordinates {
             let el = format!("root joint '{}' coordinate '{}'", r.joint, c.name);
             check_coordinate(&c.name, &c.axis, &c.range, c.default, &el, &err)?;
@@ -402,7 +422,17 @@ impl ModelDescription {
                 return Err(err(el, "duplicate coordinate name".into()));
             }
         }
-        // Joints: tree rooted at the root body.
+        Ok(())
+    }
+
+    /// The joints: names, bodies, placements and coordinates; returns each child body's parent body.
+    fn validate_joints<'s>(
+        &'s self,
+        body_names: &HashSet<&str>,
+        coord_names: &mut HashSet<&'s str>,
+        err: &dyn Fn(String, String) -> DescriptionError,
+    ) -> Result<HashMap<&'s str, &'s str>, DescriptionError> {
+        let r = &self.root;
         let mut joint_names: HashSet<&str> = HashSet::new();
         let mut parent_of: HashMap<&str, &str> = HashMap::new();
         for j in &self.joints {
@@ -452,6 +482,12 @@ impl ModelDescription {
                 }
             }
         }
+        Ok(parent_of)
+    }
+
+    /// The joints form a tree rooted at the root body: every body reaches it, with no cycle.
+    fn validate_tree(&self, parent_of: &HashMap<&str, &str>, err: &dyn Fn(String, String) -> DescriptionError) -> Result<(), DescriptionError> {
+        let r = &self.root;
         for b in &self.bodies {
             if b.name == r.body {
                 continue;
@@ -478,7 +514,11 @@ impl ModelDescription {
                 }
             }
         }
-        // Markers and contact frames.
+        Ok(())
+    }
+
+    /// Markers and contact frames: names unique in one namespace, bodies known, positions finite.
+    fn validate_frames(&self, body_names: &HashSet<&str>, err: &dyn Fn(String, String) -> DescriptionError) -> Result<(), DescriptionError> {
         let mut frame_names: HashSet<&str> = HashSet::new();
         for m in &self.markers {
             let el = format!("marker '{}'", m.name);
@@ -531,7 +571,11 @@ impl ModelDescription {
                 ));
             }
         }
-        // Segments: when given, each body in exactly one.
+        Ok(())
+    }
+
+    /// Segments: when given, each body in exactly one.
+    fn validate_segments(&self, body_names: &HashSet<&str>, err: &dyn Fn(String, String) -> DescriptionError) -> Result<(), DescriptionError> {
         if !self.segments.is_empty() {
             let mut seg_names: HashSet<&str> = HashSet::new();
             let mut owner: HashMap<&str, &str> = HashMap::new();

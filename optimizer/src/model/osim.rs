@@ -460,43 +460,9 @@ impl<'a, 'i> Importer<'a, 'i> {
         {
             return Err(self.err(jn, el, "reverse = true is not supported"));
         }
-        // Declared coordinates.
-        let mut declared: Vec<(String, MotionType, [f64; 2], f64, Node)> = Vec::new();
-        if let Some(objs) = child(jn, "CoordinateSet").and_then(|c| child(c, "objects")) {
-            for c in elements(objs).filter(|n| n.tag_name().name() == "Coordinate") {
-                let cname = c.attribute("name").unwrap_or("").to_string();
-                let cel = format!("joint '{jname}' coordinate '{cname}'");
-                if cname.is_empty() {
-                    return Err(self.err(c, el.clone(), "a <Coordinate> has no name"));
-                }
-                let motion = match child(c, "motion_type")
-                    .and_then(|m| m.text())
-                    .map(str::trim)
-                {
-                    None | Some("rotational") => MotionType::Rotational,
-                    Some("translational") => MotionType::Translational,
-                    Some(other) => {
-                        return Err(self.err(
-                            c,
-                            cel,
-                            format!("motion_type '{other}' is not supported"),
-                        ));
-                    }
-                };
-                let r = self.numbers(c, "range", &cel, 2)?;
-                let default = if child(c, "default_value").is_some() {
-                    self.scalar(c, "default_value", &cel)?
-                } else {
-                    0.0
-                };
-                declared.push((cname, motion, [r[0], r[1]], default, c));
-            }
-        }
-        let find = |name: &str| declared.iter().find(|d| d.0 == name);
-
+        let declared = self.declared_coordinates(jn, &jname, &el)?;
         let is_root = parent == ground;
-        let mut rot_coords: Vec<(String, [f64; 3])> = Vec::new();
-        let mut tr_coords: Vec<(String, [f64; 3])> = Vec::new();
+        let mut axes = Axes::default();
         match kind.as_str() {
             "WeldJoint" => {
                 if !declared.is_empty() {
@@ -514,165 +480,23 @@ impl<'a, 'i> Importer<'a, 'i> {
                         ),
                     ));
                 }
-                rot_coords.push((declared[0].0.clone(), [0.0, 0.0, 1.0]));
+                axes.rotational
+                    .push((declared[0].name.clone(), [0.0, 0.0, 1.0]));
             }
-            _ => {
-                let st = child(jn, "SpatialTransform").ok_or_else(|| {
-                    self.err(jn, el.clone(), "CustomJoint without <SpatialTransform>")
-                })?;
-                let mut used: HashSet<String> = HashSet::new();
-                for ax in elements(st).filter(|n| n.tag_name().name() == "TransformAxis") {
-                    let axname = ax.attribute("name").unwrap_or("").to_string();
-                    let ael = format!("joint '{jname}' axis '{axname}'");
-                    let rotational = if axname.starts_with("rotation") {
-                        true
-                    } else if axname.starts_with("translation") {
-                        false
-                    } else {
-                        return Err(self.err(
-                            ax,
-                            ael,
-                            "TransformAxis name must be rotation1..3 or translation1..3",
-                        ));
-                    };
-                    let coords: Vec<String> = child(ax, "coordinates")
-                        .and_then(|c| c.text())
-                        .unwrap_or("")
-                        .split_whitespace()
-                        .map(str::to_string)
-                        .collect();
-                    let axis_v = self.vec3(ax, "axis", &ael)?;
-                    let func = self.axis_function(ax, &ael)?;
-                    match coords.len() {
-                        0 => match func {
-                            None | Some((Func::Constant(0.0), _)) => {}
-                            Some((Func::Constant(v), n)) => {
-                                return Err(self.err(
-                                    n,
-                                    ael,
-                                    format!(
-                                        "non-zero constant {} {v} is not supported",
-                                        if rotational {
-                                            "rotation"
-                                        } else {
-                                            "translation"
-                                        }
-                                    ),
-                                ));
-                            }
-                            Some((f, n)) => {
-                                return Err(self.err(
-                                    n,
-                                    ael,
-                                    format!(
-                                        "a function ({}) with no coordinate is not supported",
-                                        func_name(&f)
-                                    ),
-                                ));
-                            }
-                        },
-                        1 => {
-                            let cname = &coords[0];
-                            match func {
-                                Some((Func::Linear { slope, intercept }, _))
-                                    if slope == 1.0 && intercept == 0.0 => {}
-                                Some((Func::Linear { slope, intercept }, n)) => {
-                                    return Err(self.err(
-                                        n,
-                                        ael,
-                                        format!("LinearFunction slope {slope}, intercept {intercept} of '{cname}' is not supported (only slope 1, intercept 0)"),
-                                    ));
-                                }
-                                Some((f, n)) => {
-                                    return Err(self.err(
-                                        n,
-                                        ael,
-                                        format!("function {} of coordinate '{cname}' is not supported (only LinearFunction slope 1, intercept 0)", func_name(&f)),
-                                    ));
-                                }
-                                None => {
-                                    return Err(self.err(
-                                        ax,
-                                        ael,
-                                        format!("coordinate '{cname}' has no function"),
-                                    ));
-                                }
-                            }
-                            let Some(d) = find(cname) else {
-                                return Err(self.err(
-                                    ax,
-                                    ael,
-                                    format!(
-                                        "coordinate '{cname}' is not in the joint's CoordinateSet"
-                                    ),
-                                ));
-                            };
-                            if !used.insert(cname.clone()) {
-                                return Err(self.err(ax, ael, format!("coordinate '{cname}' drives several axes (coupled coordinates are not supported)")));
-                            }
-                            let want = if rotational {
-                                MotionType::Rotational
-                            } else {
-                                MotionType::Translational
-                            };
-                            if d.1 != want {
-                                return Err(self.err(
-                                    ax,
-                                    ael,
-                                    format!(
-                                        "coordinate '{cname}' has motion_type {:?} on a {} axis",
-                                        d.1,
-                                        if rotational {
-                                            "rotation"
-                                        } else {
-                                            "translation"
-                                        }
-                                    ),
-                                ));
-                            }
-                            let n = (axis_v[0] * axis_v[0]
-                                + axis_v[1] * axis_v[1]
-                                + axis_v[2] * axis_v[2])
-                                .sqrt();
-                            if n == 0.0 {
-                                return Err(self.err(ax, ael, "axis = [0, 0, 0]"));
-                            }
-                            let unit = [axis_v[0] / n, axis_v[1] / n, axis_v[2] / n];
-                            if rotational {
-                                rot_coords.push((cname.clone(), unit));
-                            } else {
-                                if !is_root {
-                                    return Err(self.err(ax, ael, format!("translational coordinate '{cname}' on a non-root joint is not supported")));
-                                }
-                                tr_coords.push((cname.clone(), unit));
-                            }
-                        }
-                        _ => {
-                            return Err(self.err(ax, ael, format!("several coordinates {coords:?} drive one axis (coupled coordinates are not supported)")));
-                        }
-                    }
-                }
-                for d in &declared {
-                    if !used.contains(&d.0) {
-                        return Err(self.err(
-                            d.4,
-                            format!("joint '{jname}' coordinate '{}'", d.0),
-                            "is declared but drives no TransformAxis",
-                        ));
-                    }
-                }
-            }
+            _ => axes = self.spatial_transform(jn, &jname, &el, &declared, is_root)?,
         }
+        let find = |name: &str| declared.iter().find(|d| d.name == name);
 
         if is_root {
-            if kind != "CustomJoint" || rot_coords.len() != 3 || tr_coords.len() != 3 {
+            if kind != "CustomJoint" || axes.rotational.len() != 3 || axes.translational.len() != 3
+            {
                 return Err(self.err(
                     jn,
                     el,
                     format!(
                         "the joint to '{ground}' must be a CustomJoint with 3 rotational and 3 translational coordinates (a free flyer); has {} and {}",
-                        rot_coords.len(),
-                        tr_coords.len()
+                        axes.rotational.len(),
+                        axes.translational.len()
                     ),
                 ));
             }
@@ -688,11 +512,13 @@ impl<'a, 'i> Importer<'a, 'i> {
             }
             let mut coordinates = Vec::new();
             for (list, motion) in [
-                (&rot_coords, MotionType::Rotational),
-                (&tr_coords, MotionType::Translational),
+                (&axes.rotational, MotionType::Rotational),
+                (&axes.translational, MotionType::Translational),
             ] {
                 for (cname, axis) in list.iter() {
-                    let d = find(cname).map(|d| (d.2, d.3)).unwrap_or(([0.0, 0.0], 0.0));
+                    let d = find(cname)
+                        .map(|d| (d.range, d.default))
+                        .unwrap_or(([0.0, 0.0], 0.0));
                     coordinates.push(RootCoordinate {
                         name: cname.clone(),
                         motion,
@@ -710,17 +536,18 @@ impl<'a, 'i> Importer<'a, 'i> {
             }));
         }
 
-        let by_name: HashMap<&str, &(String, MotionType, [f64; 2], f64, Node)> =
-            declared.iter().map(|d| (d.0.as_str(), d)).collect();
-        let coordinates = rot_coords
+        let by_name: HashMap<&str, &Declared> =
+            declared.iter().map(|d| (d.name.as_str(), d)).collect();
+        let coordinates = axes
+            .rotational
             .into_iter()
             .map(|(cname, axis)| {
                 let d = by_name[cname.as_str()];
                 Coordinate {
                     name: cname,
                     axis,
-                    range: d.2,
-                    default: d.3,
+                    range: d.range,
+                    default: d.default,
                 }
             })
             .collect();
@@ -736,6 +563,220 @@ impl<'a, 'i> Importer<'a, 'i> {
             coordinates,
         }))
     }
+
+    /// The coordinates a joint declares in its `<CoordinateSet>`.
+    fn declared_coordinates(
+        &self,
+        jn: Node<'a, 'i>,
+        jname: &str,
+        el: &str,
+    ) -> Result<Vec<Declared<'a, 'i>>, OsimError> {
+        let mut declared = Vec::new();
+        let Some(objs) = child(jn, "CoordinateSet").and_then(|c| child(c, "objects")) else {
+            return Ok(declared);
+        };
+        for c in elements(objs).filter(|n| n.tag_name().name() == "Coordinate") {
+            let cname = c.attribute("name").unwrap_or("").to_string();
+            let cel = format!("joint '{jname}' coordinate '{cname}'");
+            if cname.is_empty() {
+                return Err(self.err(c, el, "a <Coordinate> has no name"));
+            }
+            let motion = match child(c, "motion_type")
+                .and_then(|m| m.text())
+                .map(str::trim)
+            {
+                None | Some("rotational") => MotionType::Rotational,
+                Some("translational") => MotionType::Translational,
+                Some(other) => {
+                    return Err(self.err(
+                        c,
+                        cel,
+                        format!("motion_type '{other}' is not supported"),
+                    ));
+                }
+            };
+            let r = self.numbers(c, "range", &cel, 2)?;
+            let default = if child(c, "default_value").is_some() {
+                self.scalar(c, "default_value", &cel)?
+            } else {
+                0.0
+            };
+            declared.push(Declared {
+                name: cname,
+                motion,
+                range: [r[0], r[1]],
+                default,
+                node: c,
+            });
+        }
+        Ok(declared)
+    }
+
+    /// The axes of a CustomJoint's `<SpatialTransform>`: each driven by exactly one declared coordinate through
+    /// the identity function, or by none with a zero constant; every declared coordinate drives one axis.
+    fn spatial_transform(
+        &self,
+        jn: Node<'a, 'i>,
+        jname: &str,
+        el: &str,
+        declared: &[Declared<'a, 'i>],
+        is_root: bool,
+    ) -> Result<Axes, OsimError> {
+        let st = child(jn, "SpatialTransform")
+            .ok_or_else(|| self.err(jn, el, "CustomJoint without <SpatialTransform>"))?;
+        let mut axes = Axes::default();
+        let mut used: HashSet<String> = HashSet::new();
+        for ax in elements(st).filter(|n| n.tag_name().name() == "TransformAxis") {
+            self.transform_axis(ax, jname, declared, is_root, &mut used, &mut axes)?;
+        }
+        for d in declared {
+            if !used.contains(&d.name) {
+                return Err(self.err(
+                    d.node,
+                    format!("joint '{jname}' coordinate '{}'", d.name),
+                    "is declared but drives no TransformAxis",
+                ));
+            }
+        }
+        Ok(axes)
+    }
+
+    /// One `<TransformAxis>`: checked, and its coordinate (if any) added to `axes`.
+    fn transform_axis(
+        &self,
+        ax: Node<'a, 'i>,
+        jname: &str,
+        declared: &[Declared<'a, 'i>],
+        is_root: bool,
+        used: &mut HashSet<String>,
+        axes: &mut Axes,
+    ) -> Result<(), OsimError> {
+        let axname = ax.attribute("name").unwrap_or("").to_string();
+        let ael = format!("joint '{jname}' axis '{axname}'");
+        let rotational = if axname.starts_with("rotation") {
+            true
+        } else if axname.starts_with("translation") {
+            false
+        } else {
+            return Err(self.err(
+                ax,
+                ael,
+                "TransformAxis name must be rotation1..3 or translation1..3",
+            ));
+        };
+        let what = if rotational { "rotation" } else { "translation" };
+        let coords: Vec<String> = child(ax, "coordinates")
+            .and_then(|c| c.text())
+            .unwrap_or("")
+            .split_whitespace()
+            .map(str::to_string)
+            .collect();
+        let axis_v = self.vec3(ax, "axis", &ael)?;
+        let func = self.axis_function(ax, &ael)?;
+        let cname = match coords.len() {
+            0 => {
+                return match func {
+                    None | Some((Func::Constant(0.0), _)) => Ok(()),
+                    Some((Func::Constant(v), n)) => Err(self.err(
+                        n,
+                        ael,
+                        format!("non-zero constant {what} {v} is not supported"),
+                    )),
+                    Some((f, n)) => Err(self.err(
+                        n,
+                        ael,
+                        format!(
+                            "a function ({}) with no coordinate is not supported",
+                            func_name(&f)
+                        ),
+                    )),
+                };
+            }
+            1 => &coords[0],
+            _ => {
+                return Err(self.err(ax, ael, format!("several coordinates {coords:?} drive one axis (coupled coordinates are not supported)")));
+            }
+        };
+        match func {
+            Some((Func::Linear { slope, intercept }, _)) if slope == 1.0 && intercept == 0.0 => {}
+            Some((Func::Linear { slope, intercept }, n)) => {
+                return Err(self.err(
+                    n,
+                    ael,
+                    format!("LinearFunction slope {slope}, intercept {intercept} of '{cname}' is not supported (only slope 1, intercept 0)"),
+                ));
+            }
+            Some((f, n)) => {
+                return Err(self.err(
+                    n,
+                    ael,
+                    format!("function {} of coordinate '{cname}' is not supported (only LinearFunction slope 1, intercept 0)", func_name(&f)),
+                ));
+            }
+            None => {
+                return Err(self.err(
+                    ax,
+                    ael,
+                    format!("coordinate '{cname}' has no function"),
+                ));
+            }
+        }
+        let Some(d) = declared.iter().find(|d| d.name == *cname) else {
+            return Err(self.err(
+                ax,
+                ael,
+                format!("coordinate '{cname}' is not in the joint's CoordinateSet"),
+            ));
+        };
+        if !used.insert(cname.clone()) {
+            return Err(self.err(ax, ael, format!("coordinate '{cname}' drives several axes (coupled coordinates are not supported)")));
+        }
+        let want = if rotational {
+            MotionType::Rotational
+        } else {
+            MotionType::Translational
+        };
+        if d.motion != want {
+            return Err(self.err(
+                ax,
+                ael,
+                format!(
+                    "coordinate '{cname}' has motion_type {:?} on a {what} axis",
+                    d.motion
+                ),
+            ));
+        }
+        let n = (axis_v[0] * axis_v[0] + axis_v[1] * axis_v[1] + axis_v[2] * axis_v[2]).sqrt();
+        if n == 0.0 {
+            return Err(self.err(ax, ael, "axis = [0, 0, 0]"));
+        }
+        let unit = [axis_v[0] / n, axis_v[1] / n, axis_v[2] / n];
+        if rotational {
+            axes.rotational.push((cname.clone(), unit));
+        } else {
+            if !is_root {
+                return Err(self.err(ax, ael, format!("translational coordinate '{cname}' on a non-root joint is not supported")));
+            }
+            axes.translational.push((cname.clone(), unit));
+        }
+        Ok(())
+    }
+}
+
+/// A coordinate declared in a joint's `<CoordinateSet>`.
+struct Declared<'a, 'i> {
+    name: String,
+    motion: MotionType,
+    range: [f64; 2],
+    default: f64,
+    node: Node<'a, 'i>,
+}
+
+/// A joint's coordinates by kind of axis, each with its unit axis, in document order.
+#[derive(Default)]
+struct Axes {
+    rotational: Vec<(String, [f64; 3])>,
+    translational: Vec<(String, [f64; 3])>,
 }
 
 fn func_name(f: &Func) -> String {

@@ -3,7 +3,9 @@
 //! `gait bench solver`.
 
 use super::contact_fwd::{DifferentialContactFwdDynamics, NamedContact};
-use super::costs::residuals::{ResidualComPosition, ResidualControl, ResidualState};
+use super::costs::residuals::{
+    ResidualComPosition, ResidualContactForce, ResidualControl, ResidualState,
+};
 use super::costs::{Activation, CostSum};
 use super::integrated::IntegratedActionModel;
 use super::{ActionModel, ShootingProblem, State};
@@ -40,12 +42,29 @@ pub fn standing_problem(
     com_shift: Vector3<f64>,
 ) -> Result<ShootingProblem, ModelError> {
     let x0 = standing_state(&model)?;
+    standing_problem_from(model, x0, nodes, dt, com_shift, None)
+}
+
+/// The contact frames of the standing problem, in its order.
+pub const STANDING_CONTACTS: [&str; 2] = ["sole_r", "sole_l"];
+
+/// [`standing_problem`] from a given `x0` (the soles' contact placements are theirs in `x0`). With
+/// `force_weight`, each running node also regularizes each sole's wrench (in the sole frame) towards half the
+/// body weight straight up, with that weight (per N²).
+pub fn standing_problem_from(
+    model: Arc<Model>,
+    x0: DVector<f64>,
+    nodes: usize,
+    dt: f64,
+    com_shift: Vector3<f64>,
+    force_weight: Option<f64>,
+) -> Result<ShootingProblem, ModelError> {
     let q0 = x0.rows(0, model.nq).into_owned();
     let mut d = Data::new(&model);
     let com_target = center_of_mass(&model, &mut d, &q0) + com_shift;
     forward_kinematics(&model, &mut d, &q0);
     update_frame_placements(&model, &mut d);
-    let contacts: Vec<NamedContact> = ["sole_r", "sole_l"]
+    let contacts: Vec<NamedContact> = STANDING_CONTACTS
         .iter()
         .map(|&n| {
             let frame = model.get_frame_id(n)?;
@@ -62,6 +81,7 @@ pub fn standing_problem(
         .collect::<Result<_, ModelError>>()?;
     let state = State::multibody(model.clone());
     let nu = model.nu();
+    let half_weight = 0.5 * model.total_mass() * model.gravity.linear.norm();
     let costs = |terminal: bool| {
         let mut c = CostSum::new();
         c.add(
@@ -80,6 +100,19 @@ pub fn standing_problem(
             if terminal { 10.0 } else { 0.1 },
         );
         if !terminal {
+            if let Some(w) = force_weight {
+                for (i, name) in STANDING_CONTACTS.iter().enumerate() {
+                    c.add(
+                        format!("force_{name}"),
+                        Box::new(ResidualContactForce::new(
+                            i,
+                            DVector::from_column_slice(&[0.0, 0.0, half_weight, 0.0, 0.0, 0.0]),
+                        )),
+                        Activation::Quadratic,
+                        w,
+                    );
+                }
+            }
             c.add(
                 "torque",
                 Box::new(ResidualControl {

@@ -100,6 +100,7 @@ pub fn cost_terms() -> Vec<&'static str> {
 
 /// Errors while building the problem.
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum GaitProblemError {
     /// The pattern is invalid.
     #[error(transparent)]
@@ -161,7 +162,7 @@ fn pattern_for_model(
 ) -> Option<GaitPattern> {
     // The scaled model's legs are not in the source model's proportion to stature, and a CoM target scaled by
     // stature alone makes it crouch.
-    let leg_ratio = match super::leg_figures(m, file) {
+    let leg_ratio = match super::extract::leg_figures(m, file) {
         Ok((leg, _)) if config.scale_by_leg_length && leg > 0.0 => leg / pattern.meta.leg_length,
         _ => 1.0,
     };
