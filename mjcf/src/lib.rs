@@ -199,82 +199,8 @@ pub fn to_mjcf(model: &Model, cfg: &MujocoConfig) -> Result<Export, MjcfError> {
         }
     }
     let mut w = Writer::default();
-    let mut corrected = Vec::new();
-    w.line(0, "<?xml version=\"1.0\" encoding=\"utf-8\"?>");
-    w.line(
-        0,
-        &format!(
-            "<!-- Written by `gait mjcf` (gait-mjcf {}) from model `{}` for MuJoCo 2.2: \
-             {} bodies, {} hinges, {:.6} kg. Do not edit; regenerate. -->",
-            env!("CARGO_PKG_VERSION"),
-            esc(&model.name),
-            bodies.len(),
-            model.nu(),
-            model.total_mass()
-        ),
-    );
-    w.line(0, &format!("<mujoco model=\"{}\">", esc(&model.name)));
-    w.line(1, "<compiler angle=\"radian\" inertiafromgeom=\"false\"/>");
-    let g = model.gravity.linear;
-    w.line(
-        1,
-        &format!(
-            "<option timestep=\"{}\" gravity=\"{}\" integrator=\"{}\" jacobian=\"{}\" cone=\"{}\"/>",
-            num(cfg.timestep),
-            vec3(&g),
-            cfg.integrator.keyword(),
-            cfg.jacobian.keyword(),
-            cfg.cone.keyword()
-        ),
-    );
-    w.line(
-        1,
-        &format!(
-            "<size nconmax=\"{}\" njmax=\"{}\"/>",
-            cfg.size.nconmax, cfg.size.njmax
-        ),
-    );
-
-    // Exact inertias the compiler would refuse.
-    let mut numerics = String::new();
-    for b in &bodies {
-        let p = PrincipalInertia::of(&b.inertia.inertia);
-        if !p.is_physical() {
-            corrected.push(b.name.clone());
-            let c = b.inertia.lever;
-            let vals = [
-                b.inertia.mass,
-                c.x,
-                c.y,
-                c.z,
-                p.quat[0],
-                p.quat[1],
-                p.quat[2],
-                p.quat[3],
-                p.moments[0],
-                p.moments[1],
-                p.moments[2],
-            ];
-            let _ = writeln!(
-                numerics,
-                "    <numeric name=\"{}{}\" size=\"{}\" data=\"{}\"/>",
-                INERTIA_NUMERIC_PREFIX,
-                esc(&b.name),
-                INERTIA_NUMERIC_SIZE,
-                nums(&vals)
-            );
-        }
-    }
-    if !numerics.is_empty() {
-        w.line(
-            1,
-            "<!-- Exact inertias (mass, ipos, iquat w-first, principal moments) of the bodies whose tensor \
-             breaks the compiler's triangle inequality; their <inertial> is a loadable placeholder. -->",
-        );
-        w.line(1, "<custom>");
-        w.raw(&numerics);
-        w.line(1, "</custom>");
-    }
+    write_header(&mut w, model, cfg, bodies.len());
+    let corrected = write_inertia_numerics(&mut w, &bodies);
 
     w.line(1, "<worldbody>");
     let c = &cfg.contact;
@@ -313,8 +239,105 @@ pub fn to_mjcf(model: &Model, cfg: &MujocoConfig) -> Result<Export, MjcfError> {
     let contact_spheres = std::mem::take(&mut ctx.written);
     w.line(1, "</worldbody>");
 
+    write_actuators(&mut w, model, &bodies);
+    w.line(0, "</mujoco>");
+    Ok(Export {
+        xml: w.out,
+        bodies,
+        corrected_inertias: corrected,
+        standing_height,
+        contact_spheres,
+    })
+}
+
+/// The XML declaration, the provenance comment and the `<mujoco>`, `<compiler>`, `<option>` and `<size>` lines.
+fn write_header(w: &mut Writer, model: &Model, cfg: &MujocoConfig, nbodies: usize) {
+    w.line(0, "<?xml version=\"1.0\" encoding=\"utf-8\"?>");
+    w.line(
+        0,
+        &format!(
+            "<!-- Written by `gait mjcf` (gait-mjcf {}) from model `{}` for MuJoCo 2.2: \
+             {} bodies, {} hinges, {:.6} kg. Do not edit; regenerate. -->",
+            env!("CARGO_PKG_VERSION"),
+            esc(&model.name),
+            nbodies,
+            model.nu(),
+            model.total_mass()
+        ),
+    );
+    w.line(0, &format!("<mujoco model=\"{}\">", esc(&model.name)));
+    w.line(1, "<compiler angle=\"radian\" inertiafromgeom=\"false\"/>");
+    let g = model.gravity.linear;
+    w.line(
+        1,
+        &format!(
+            "<option timestep=\"{}\" gravity=\"{}\" integrator=\"{}\" jacobian=\"{}\" cone=\"{}\"/>",
+            num(cfg.timestep),
+            vec3(&g),
+            cfg.integrator.keyword(),
+            cfg.jacobian.keyword(),
+            cfg.cone.keyword()
+        ),
+    );
+    w.line(
+        1,
+        &format!(
+            "<size nconmax=\"{}\" njmax=\"{}\"/>",
+            cfg.size.nconmax, cfg.size.njmax
+        ),
+    );
+}
+
+/// The exact inertias the compiler would refuse, as `<numeric>` entries; returns the bodies they belong to.
+fn write_inertia_numerics(w: &mut Writer, bodies: &[BodyPlan]) -> Vec<String> {
+    let mut corrected = Vec::new();
+    let mut numerics = String::new();
+    for b in bodies {
+        let p = PrincipalInertia::of(&b.inertia.inertia);
+        if !p.is_physical() {
+            corrected.push(b.name.clone());
+            let c = b.inertia.lever;
+            let vals = [
+                b.inertia.mass,
+                c.x,
+                c.y,
+                c.z,
+                p.quat[0],
+                p.quat[1],
+                p.quat[2],
+                p.quat[3],
+                p.moments[0],
+                p.moments[1],
+                p.moments[2],
+            ];
+            let _ = writeln!(
+                numerics,
+                "    <numeric name=\"{}{}\" size=\"{}\" data=\"{}\"/>",
+                INERTIA_NUMERIC_PREFIX,
+                esc(&b.name),
+                INERTIA_NUMERIC_SIZE,
+                nums(&vals)
+            );
+        }
+    }
+    if !numerics.is_empty() {
+        w.line(
+            1,
+            "<!-- Exact inertias (mass, ipos, iquat w-first, principal moments) of the bodies whose tensor \
+             breaks the compiler's triangle inequality; their <inertial> is a loadable placeholder. -->",
+        );
+        w.line(1, "<custom>");
+        w.raw(&numerics);
+        w.line(1, "</custom>");
+    }
+
+    corrected
+}
+
+/// One motor per revolute joint, limited to its effort limit where it has one.
+fn write_actuators(w: &mut Writer, model: &Model, bodies: &[BodyPlan]) {
     w.line(1, "<actuator>");
-    for b in &bodies {
+    for b in bodies {
         for &j in &b.joints {
             if let JointKind::Revolute { .. } = model.kinds[j] {
                 let e = model.effort_limit[model.idx_v[j]];
@@ -341,14 +364,6 @@ pub fn to_mjcf(model: &Model, cfg: &MujocoConfig) -> Result<Export, MjcfError> {
         }
     }
     w.line(1, "</actuator>");
-    w.line(0, "</mujoco>");
-    Ok(Export {
-        xml: w.out,
-        bodies,
-        corrected_inertias: corrected,
-        standing_height,
-        contact_spheres,
-    })
 }
 
 struct BodyCtx<'a> {

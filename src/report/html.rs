@@ -1,9 +1,9 @@
 //! `report.html`: one self-contained page (inline CSS, figures embedded as base64 PNG data URIs), so that it
 //! opens offline and can be mailed as one file.
 
+use super::{Figure, Section};
 use base64::Engine;
 use base64::engine::general_purpose::STANDARD as BASE64;
-use super::{Figure, Section};
 
 /// Escapes text for HTML.
 pub fn escape(s: &str) -> String {

@@ -33,10 +33,17 @@
 //!
 //! Figures are rounded to 10⁻⁶ (m, s, rad, m/s, rad/s) and quaternions to 10⁻⁹.
 
-
 use nalgebra::{DVector, Matrix3, Vector3};
 use thiserror::Error;
 
+use super::events;
+use super::events::{
+    EventError, EventKind, EventParams, EventTable, Side, detect_trc_events, lowpass_zero_phase,
+};
+use super::pattern::{
+    ContactPlacement, FORMAT_VERSION, GaitPattern, InitialState, JointPeaks, Meta, MidTarget,
+    PatternError, Phase, PhaseKind, Summary, Target,
+};
 use crate::algorithms::configuration::{difference, integrate, neutral};
 use crate::algorithms::contact::ContactKind;
 use crate::algorithms::{center_of_mass, forward_kinematics, update_frame_placements};
@@ -46,14 +53,6 @@ use crate::model::scaling::stature;
 use crate::model::{ModelDescription, UrdfOptions, write_urdf};
 use crate::multibody::{Data, JointKind, Model};
 use crate::spatial::{SE3, exp3, log3, matrix_to_quat, quat_to_matrix};
-use super::events;
-use super::events::{
-    EventError, EventKind, EventParams, EventTable, Side, detect_trc_events, lowpass_zero_phase,
-};
-use super::pattern::{
-    ContactPlacement, FORMAT_VERSION, GaitPattern, InitialState, JointPeaks, Meta, MidTarget,
-    PatternError, Phase, PhaseKind, Summary, Target,
-};
 
 /// Errors of pattern extraction.
 #[derive(Debug, Error)]
@@ -620,7 +619,10 @@ fn smoothed_posture(
             format!("ik_cutoff = {ik_cutoff} Hz is above the Nyquist frequency"),
         ));
     }
-    Ok((smooth_trajectory(model, &times, &qs, ik_cutoff), cutoff_note))
+    Ok((
+        smooth_trajectory(model, &times, &qs, ik_cutoff),
+        cutoff_note,
+    ))
 }
 
 /// One cycle of a trial being turned into a pattern: its smoothed posture, events and cycle instants, and, once
@@ -854,7 +856,7 @@ impl Cycle<'_> {
             step_length_left: r6((sole_l4 - sole_r0).dot(&d)),
             step_length_right: r6((sole_r8 - sole_l4).dot(&d)),
             step_width: r6(
-                0.5 * ((sole_l4 - sole_r0).dot(&lat).abs() + (sole_l4 - sole_r8).dot(&lat).abs()),
+                0.5 * ((sole_l4 - sole_r0).dot(&lat).abs() + (sole_l4 - sole_r8).dot(&lat).abs())
             ),
             com_vertical_range: r6(zmax - zmin),
             double_support_fraction: r6(ds / stride_time),

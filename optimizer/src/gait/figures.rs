@@ -196,10 +196,13 @@ pub fn gait_figures(
     })
 }
 
-
 /// The trajectory is complete and finite, its times increase and its base quaternions are unit; the schedule has
 /// one entry per node and the mass is positive.
-fn check_inputs(traj: &Trajectory, contacts: &[Vec<String>], mass: f64) -> Result<(), FiguresError> {
+fn check_inputs(
+    traj: &Trajectory,
+    contacts: &[Vec<String>],
+    mass: f64,
+) -> Result<(), FiguresError> {
     let input = FiguresError::Input;
     traj.check("trajectory").map_err(|e| input(e.to_string()))?;
     let n = traj.len();
@@ -309,7 +312,6 @@ fn min_toe_clearance(traj: &Trajectory, on: &[[bool; 2]], side: usize, toe: usiz
         }
     }
     best
-
 }
 
 /// Each joint's peak |τ| per kilogram, and the largest of them with its joint.

@@ -313,7 +313,10 @@ impl ModelDescription {
     }
 
     /// Each body's name, mass, CoM and inertia; returns the body names.
-    fn validate_bodies(&self, err: &dyn Fn(String, String) -> DescriptionError) -> Result<HashSet<&str>, DescriptionError> {
+    fn validate_bodies(
+        &self,
+        err: &dyn Fn(String, String) -> DescriptionError,
+    ) -> Result<HashSet<&str>, DescriptionError> {
         // Bodies.
         let mut body_names: HashSet<&str> = HashSet::new();
         for b in &self.bodies {
@@ -486,7 +489,11 @@ impl ModelDescription {
     }
 
     /// The joints form a tree rooted at the root body: every body reaches it, with no cycle.
-    fn validate_tree(&self, parent_of: &HashMap<&str, &str>, err: &dyn Fn(String, String) -> DescriptionError) -> Result<(), DescriptionError> {
+    fn validate_tree(
+        &self,
+        parent_of: &HashMap<&str, &str>,
+        err: &dyn Fn(String, String) -> DescriptionError,
+    ) -> Result<(), DescriptionError> {
         let r = &self.root;
         for b in &self.bodies {
             if b.name == r.body {
@@ -518,7 +525,11 @@ impl ModelDescription {
     }
 
     /// Markers and contact frames: names unique in one namespace, bodies known, positions finite.
-    fn validate_frames(&self, body_names: &HashSet<&str>, err: &dyn Fn(String, String) -> DescriptionError) -> Result<(), DescriptionError> {
+    fn validate_frames(
+        &self,
+        body_names: &HashSet<&str>,
+        err: &dyn Fn(String, String) -> DescriptionError,
+    ) -> Result<(), DescriptionError> {
         let mut frame_names: HashSet<&str> = HashSet::new();
         for m in &self.markers {
             let el = format!("marker '{}'", m.name);
@@ -575,7 +586,11 @@ impl ModelDescription {
     }
 
     /// Segments: when given, each body in exactly one.
-    fn validate_segments(&self, body_names: &HashSet<&str>, err: &dyn Fn(String, String) -> DescriptionError) -> Result<(), DescriptionError> {
+    fn validate_segments(
+        &self,
+        body_names: &HashSet<&str>,
+        err: &dyn Fn(String, String) -> DescriptionError,
+    ) -> Result<(), DescriptionError> {
         if !self.segments.is_empty() {
             let mut seg_names: HashSet<&str> = HashSet::new();
             let mut owner: HashMap<&str, &str> = HashMap::new();

@@ -343,38 +343,8 @@ impl<'a, 'i> Importer<'a, 'i> {
             )
         })?;
 
-        // Markers.
-        let mut markers = Vec::new();
-        if let Some(objs) = child(model, "MarkerSet").and_then(|m| child(m, "objects")) {
-            for m in elements(objs).filter(|n| n.tag_name().name() == "Marker") {
-                let name = m.attribute("name").unwrap_or("").to_string();
-                let el = format!("marker '{name}'");
-                let body = self.text_of(m, "body", &el)?;
-                let position = self.vec3(m, "location", &el)?;
-                markers.push(Marker {
-                    name,
-                    body,
-                    position,
-                });
-            }
-        }
-        // Joints must reference known bodies (a clearer error than the validation one: with the line).
-        let body_names: HashSet<&str> = bodies.iter().map(|b| b.name.as_str()).collect();
-        for b in elements(body_set).filter(|n| n.tag_name().name() == "Body") {
-            if let Some(jn) = child(b, "Joint").and_then(|j| elements(j).next()) {
-                let parent = child(jn, "parent_body")
-                    .and_then(|p| p.text())
-                    .unwrap_or("")
-                    .trim();
-                if parent != ground_name && !body_names.contains(parent) {
-                    return Err(self.err(
-                        jn,
-                        format!("joint '{}'", jn.attribute("name").unwrap_or("")),
-                        format!("parent_body = '{parent}' is not a body of the model"),
-                    ));
-                }
-            }
-        }
+        let mut markers = self.markers(model)?;
+        self.check_parent_bodies(body_set, &bodies, &ground_name)?;
 
         // Re-express the root body's frame by C.
         let rb = root.body.clone();
@@ -412,6 +382,51 @@ impl<'a, 'i> Importer<'a, 'i> {
         desc.contact_frames = default_contact_frames(&desc);
         desc.validate(self.file)?;
         Ok(desc)
+    }
+
+    /// The model's `<MarkerSet>` markers.
+    fn markers(&self, model: Node<'a, 'i>) -> Result<Vec<Marker>, OsimError> {
+        let mut markers = Vec::new();
+        if let Some(objs) = child(model, "MarkerSet").and_then(|m| child(m, "objects")) {
+            for m in elements(objs).filter(|n| n.tag_name().name() == "Marker") {
+                let name = m.attribute("name").unwrap_or("").to_string();
+                let el = format!("marker '{name}'");
+                let body = self.text_of(m, "body", &el)?;
+                let position = self.vec3(m, "location", &el)?;
+                markers.push(Marker {
+                    name,
+                    body,
+                    position,
+                });
+            }
+        }
+        Ok(markers)
+    }
+
+    /// Every joint's parent body is a body of the model (a clearer error than the validation one: with the line).
+    fn check_parent_bodies(
+        &self,
+        body_set: Node<'a, 'i>,
+        bodies: &[Body],
+        ground_name: &str,
+    ) -> Result<(), OsimError> {
+        let body_names: HashSet<&str> = bodies.iter().map(|b| b.name.as_str()).collect();
+        for b in elements(body_set).filter(|n| n.tag_name().name() == "Body") {
+            if let Some(jn) = child(b, "Joint").and_then(|j| elements(j).next()) {
+                let parent = child(jn, "parent_body")
+                    .and_then(|p| p.text())
+                    .unwrap_or("")
+                    .trim();
+                if parent != ground_name && !body_names.contains(parent) {
+                    return Err(self.err(
+                        jn,
+                        format!("joint '{}'", jn.attribute("name").unwrap_or("")),
+                        format!("parent_body = '{parent}' is not a body of the model"),
+                    ));
+                }
+            }
+        }
+        Ok(())
     }
 
     fn is_massless(&self, b: Node) -> bool {
@@ -664,7 +679,11 @@ impl<'a, 'i> Importer<'a, 'i> {
                 "TransformAxis name must be rotation1..3 or translation1..3",
             ));
         };
-        let what = if rotational { "rotation" } else { "translation" };
+        let what = if rotational {
+            "rotation"
+        } else {
+            "translation"
+        };
         let coords: Vec<String> = child(ax, "coordinates")
             .and_then(|c| c.text())
             .unwrap_or("")
@@ -714,11 +733,7 @@ impl<'a, 'i> Importer<'a, 'i> {
                 ));
             }
             None => {
-                return Err(self.err(
-                    ax,
-                    ael,
-                    format!("coordinate '{cname}' has no function"),
-                ));
+                return Err(self.err(ax, ael, format!("coordinate '{cname}' has no function")));
             }
         }
         let Some(d) = declared.iter().find(|d| d.name == *cname) else {
@@ -755,7 +770,13 @@ impl<'a, 'i> Importer<'a, 'i> {
             axes.rotational.push((cname.clone(), unit));
         } else {
             if !is_root {
-                return Err(self.err(ax, ael, format!("translational coordinate '{cname}' on a non-root joint is not supported")));
+                return Err(self.err(
+                    ax,
+                    ael,
+                    format!(
+                        "translational coordinate '{cname}' on a non-root joint is not supported"
+                    ),
+                ));
             }
             axes.translational.push((cname.clone(), unit));
         }

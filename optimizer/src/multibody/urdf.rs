@@ -146,6 +146,66 @@ fn build(robot: &urdf_rs::Robot, file: &str, free_flyer: bool) -> Result<Model, 
         element,
         message,
     };
+    let (children, root) = link_tree(robot, file)?;
+    let mut b = Builder {
+        names: vec!["universe".into()],
+        parents: vec![0],
+        placements: vec![SE3::identity()],
+        kinds: vec![JointKind::FreeFlyer],
+        inertias: vec![Inertia::zero()],
+        frames: vec![Frame {
+            name: "universe".into(),
+            parent: 0,
+            placement: SE3::identity(),
+            kind: FrameKind::Joint,
+        }],
+        lower: vec![],
+        upper: vec![],
+        velocity: vec![],
+        effort: vec![],
+    };
+    if !free_flyer {
+        visit(
+            robot,
+            file,
+            &children,
+            &mut visited_fixed(robot),
+            &mut b,
+            root,
+            0,
+            SE3::identity(),
+        )?;
+        return Ok(b.into_model(robot.name.clone()));
+    }
+    b.push_free_flyer_root();
+    // Depth-first walk with an explicit stack: (link, joint it hangs from, placement of the link in that joint).
+    let mut visited = vec![false; robot.links.len()];
+    visit(
+        robot,
+        file,
+        &children,
+        &mut visited,
+        &mut b,
+        root,
+        1,
+        SE3::identity(),
+    )?;
+    if let Some(k) = visited.iter().position(|v| !v) {
+        return Err(invalid(
+            format!("link \"{}\"", robot.links[k].name),
+            "not connected to the root".into(),
+        ));
+    }
+    Ok(b.into_model(robot.name.clone()))
+}
+
+/// The links' tree: each link's child joints (sorted by joint name, as urdfdom does) and the one root link.
+fn link_tree(robot: &urdf_rs::Robot, file: &str) -> Result<(Vec<Vec<usize>>, usize), UrdfError> {
+    let invalid = |element: String, message: String| UrdfError::Invalid {
+        file: file.into(),
+        element,
+        message,
+    };
     let mut link_index: HashMap<&str, usize> = HashMap::new();
     for (k, l) in robot.links.iter().enumerate() {
         if link_index.insert(l.name.as_str(), k).is_some() {
@@ -208,111 +268,57 @@ fn build(robot: &urdf_rs::Robot, file: &str, free_flyer: bool) -> Result<Model, 
         ));
     }
     let root = roots[0];
+    Ok((children, root))
+}
 
-    let mut b = Builder {
-        names: vec!["universe".into()],
-        parents: vec![0],
-        placements: vec![SE3::identity()],
-        kinds: vec![JointKind::FreeFlyer],
-        inertias: vec![Inertia::zero()],
-        frames: vec![Frame {
-            name: "universe".into(),
-            parent: 0,
+impl Builder {
+    /// The free-flyer root joint (`root_joint`) under the universe, with its configuration limits.
+    fn push_free_flyer_root(&mut self) {
+        self.names.push("root_joint".into());
+        self.parents.push(0);
+        self.placements.push(SE3::identity());
+        self.kinds.push(JointKind::FreeFlyer);
+        self.inertias.push(Inertia::zero());
+        self.frames.push(Frame {
+            name: "root_joint".into(),
+            parent: 1,
             placement: SE3::identity(),
             kind: FrameKind::Joint,
-        }],
-        lower: vec![],
-        upper: vec![],
-        velocity: vec![],
-        effort: vec![],
-    };
-    if !free_flyer {
-        visit(
-            robot,
-            file,
-            &children,
-            &mut visited_fixed(robot),
-            &mut b,
-            root,
-            0,
-            SE3::identity(),
-        )?;
+        });
+        for k in 0..7 {
+            let (lo, hi) = if k < 3 {
+                (f64::NEG_INFINITY, f64::INFINITY)
+            } else {
+                (-1.0, 1.0)
+            };
+            self.lower.push(lo);
+            self.upper.push(hi);
+        }
+        for _ in 0..6 {
+            self.velocity.push(f64::INFINITY);
+            self.effort.push(f64::INFINITY);
+        }
+    }
+
+    /// The model built so far.
+    fn into_model(self, name: String) -> Model {
         let limits = JointLimits {
-            lower: DVector::from_vec(b.lower),
-            upper: DVector::from_vec(b.upper),
-            velocity: DVector::from_vec(b.velocity),
-            effort: DVector::from_vec(b.effort),
+            lower: DVector::from_vec(self.lower),
+            upper: DVector::from_vec(self.upper),
+            velocity: DVector::from_vec(self.velocity),
+            effort: DVector::from_vec(self.effort),
         };
-        return Ok(Model::assemble(
-            robot.name.clone(),
-            b.names,
-            b.parents,
-            b.placements,
-            b.kinds,
-            b.inertias,
-            b.frames,
+        Model::assemble(
+            name,
+            self.names,
+            self.parents,
+            self.placements,
+            self.kinds,
+            self.inertias,
+            self.frames,
             limits,
-        ));
+        )
     }
-    // The free-flyer root.
-    b.names.push("root_joint".into());
-    b.parents.push(0);
-    b.placements.push(SE3::identity());
-    b.kinds.push(JointKind::FreeFlyer);
-    b.inertias.push(Inertia::zero());
-    b.frames.push(Frame {
-        name: "root_joint".into(),
-        parent: 1,
-        placement: SE3::identity(),
-        kind: FrameKind::Joint,
-    });
-    for k in 0..7 {
-        let (lo, hi) = if k < 3 {
-            (f64::NEG_INFINITY, f64::INFINITY)
-        } else {
-            (-1.0, 1.0)
-        };
-        b.lower.push(lo);
-        b.upper.push(hi);
-    }
-    for _ in 0..6 {
-        b.velocity.push(f64::INFINITY);
-        b.effort.push(f64::INFINITY);
-    }
-    // Depth-first walk with an explicit stack: (link, joint it hangs from, placement of the link in that joint).
-    let mut visited = vec![false; robot.links.len()];
-    visit(
-        robot,
-        file,
-        &children,
-        &mut visited,
-        &mut b,
-        root,
-        1,
-        SE3::identity(),
-    )?;
-    if let Some(k) = visited.iter().position(|v| !v) {
-        return Err(invalid(
-            format!("link \"{}\"", robot.links[k].name),
-            "not connected to the root".into(),
-        ));
-    }
-    let limits = JointLimits {
-        lower: DVector::from_vec(b.lower),
-        upper: DVector::from_vec(b.upper),
-        velocity: DVector::from_vec(b.velocity),
-        effort: DVector::from_vec(b.effort),
-    };
-    Ok(Model::assemble(
-        robot.name.clone(),
-        b.names,
-        b.parents,
-        b.placements,
-        b.kinds,
-        b.inertias,
-        b.frames,
-        limits,
-    ))
 }
 
 struct Builder {
