@@ -310,3 +310,109 @@ fn joint_peaks_are_farthest_from_the_phase_chord() {
     // Not every peak is at the midpoint: many lie more than 0.01 rad farther out.
     assert!(beyond > 30, "{beyond} peaks beyond the mid-phase knot");
 }
+
+/// Numbers of two TOML values equal within `tol`, strings and keys equal, except under the keys in `skip`.
+fn toml_close(
+    a: &toml::Value,
+    b: &toml::Value,
+    tol: f64,
+    skip: &[&str],
+    path: &str,
+) -> Result<(), String> {
+    use toml::Value::*;
+    match (a, b) {
+        (Table(x), Table(y)) => {
+            let kx: Vec<_> = x.keys().collect();
+            let ky: Vec<_> = y.keys().collect();
+            if kx != ky {
+                return Err(format!("{path}: keys {kx:?} vs {ky:?}"));
+            }
+            for (k, v) in x {
+                if !skip.contains(&k.as_str()) {
+                    toml_close(v, &y[k], tol, skip, &format!("{path}.{k}"))?;
+                }
+            }
+            Ok(())
+        }
+        (Array(x), Array(y)) if x.len() == y.len() => x
+            .iter()
+            .zip(y)
+            .enumerate()
+            .try_for_each(|(i, (u, v))| toml_close(u, v, tol, skip, &format!("{path}[{i}]"))),
+        (Float(x), Float(y)) if (x - y).abs() <= tol * (1.0 + y.abs()) => Ok(()),
+        (Integer(x), Float(y)) | (Float(y), Integer(x)) if (*x as f64 - y).abs() <= tol => Ok(()),
+        _ if a == b => Ok(()),
+        _ => Err(format!("{path}: {a} vs {b}")),
+    }
+}
+
+/// A trial whose events come as a list (for example from force plates) instead of markers: the committed
+/// pattern's own events, written as `--trial-events` CSV, give the same pattern to within what the rounding of
+/// the listed times (to 1e-6 s) moves (1e-4, relative above 1), and a malformed events file is refused naming its
+/// line.
+#[test]
+fn extract_from_an_events_file() {
+    let Some(r) = shared_reference() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let want_text = std::fs::read_to_string(repo().join("models/gaits/oli_walk.toml")).unwrap();
+    let want: toml::Value = toml::from_str(&want_text).unwrap();
+    let mut csv = String::from(
+        "# the OLI trial's events, from models/gaits/oli_walk.toml\nside,event,time\n",
+    );
+    for e in want["events"].as_array().unwrap() {
+        let side = match e["side"].as_str().unwrap() {
+            "right" => "r",
+            "left" => "l",
+            other => panic!("side {other}"),
+        };
+        csv.push_str(&format!(
+            "{side},{},{}\n",
+            e["kind"].as_str().unwrap(),
+            e["time"].as_float().unwrap()
+        ));
+    }
+    let events = tmp.path().join("events.csv");
+    std::fs::write(&events, &csv).unwrap();
+    let out = tmp.path().join("mine.toml");
+    let s = |p: &str| r.join(p).display().to_string();
+    let run = |events: &Path, out: &Path| {
+        gait(
+            &[
+                "pattern",
+                "extract",
+                "--trial-mot",
+                &s("laas_OLI_walk/OLI_F_3.mot"),
+                "--trial-events",
+                events.to_str().unwrap(),
+                "--model-osim",
+                &s("laas_wholebody_model/wholebodyOLI.osim"),
+                "--name",
+                "oli_walk",
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            &repo(),
+        )
+    };
+    let o = run(&events, &out);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let got: toml::Value = toml::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    toml_close(&got, &want, 1e-4, &["description", "smoothing"], "pattern").unwrap();
+    assert!(
+        got["meta"]["description"]
+            .as_str()
+            .unwrap()
+            .contains("the gait events events.csv")
+    );
+
+    // A row with an unknown event: refused, naming the file and line; no output.
+    std::fs::write(
+        &events,
+        "side,event,time\nr,heel_strike,0.1\nl,landing,0.2\n",
+    )
+    .unwrap();
+    let bad = tmp.path().join("bad.toml");
+    let o = run(&events, &bad);
+    assert_clean_failure(&o, &["events.csv", "line 3", "landing"]);
+    assert!(!bad.exists());
+}

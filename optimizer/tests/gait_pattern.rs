@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use gait_optimizer::algorithms::contact::ContactKind;
 use gait_optimizer::gait::events::{EventKind, FootContact, Side, events_from_contacts};
 use gait_optimizer::gait::pattern::{GaitPattern, PatternError, PhaseKind, TimeScaling};
-use gait_optimizer::gait::{ExtractOptions, TrialInput, extract_pattern};
+use gait_optimizer::gait::{ExtractOptions, TrialEvents, TrialInput, extract_pattern};
 use gait_optimizer::model::motion::{MarkerTable, MotionTable};
 use gait_optimizer::model::osim::import_osim_file;
 use gait_optimizer::model::{ModelDescription, Subject};
@@ -194,8 +194,8 @@ fn extraction_from_the_trial_equals_the_committed_figures() {
         model_file: "wholebodyOLI.osim",
         mot: &mot,
         mot_file: "OLI_F_3.mot",
-        trc: &trc,
-        trc_file: "marche_02.trc",
+        events: TrialEvents::Markers(&trc),
+        events_file: "marche_02.trc",
     };
     let p = extract_pattern(&input, &opts).unwrap();
     check_structure_and_figures(&p);

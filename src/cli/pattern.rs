@@ -5,9 +5,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
-use gait_optimizer::gait::events::{EventKind, Side};
+use gait_optimizer::gait::events::{EventKind, EventTable, Side};
 use gait_optimizer::gait::pattern::{GaitPattern, TimeScaling};
-use gait_optimizer::gait::{ExtractOptions, TrialInput, extract_pattern};
+use gait_optimizer::gait::{ExtractOptions, TrialEvents, TrialInput, extract_pattern};
 use gait_optimizer::model::motion::{MarkerTable, MotionTable};
 use gait_optimizer::model::osim::import_osim_file;
 use gait_optimizer::model::{ModelDescription, Subject};
@@ -31,9 +31,17 @@ pub struct ExtractArgs {
     /// Inverse kinematics of the trial (OpenSim .mot).
     #[arg(long)]
     pub trial_mot: PathBuf,
-    /// Markers of the trial (.trc), for the gait events.
+    /// Markers of the trial (.trc), for the gait events (heel and toe markers; see docs/own-trial.md).
+    #[arg(
+        long,
+        required_unless_present = "trial_events",
+        conflicts_with = "trial_events"
+    )]
+    pub trial_trc: Option<PathBuf>,
+    /// The gait events as a CSV (`side,event,time`; heel_strike, foot_flat, heel_off, toe_off per foot), instead
+    /// of markers: for example from force plates and video.
     #[arg(long)]
-    pub trial_trc: PathBuf,
+    pub trial_events: Option<PathBuf>,
     /// The OpenSim model the IK was computed with (.osim).
     #[arg(long)]
     pub model_osim: PathBuf,
@@ -213,15 +221,32 @@ fn tables(p: &GaitPattern) -> String {
 }
 
 fn extract(a: &ExtractArgs) -> Result<()> {
+    let (events_path, events_flag) = match (&a.trial_trc, &a.trial_events) {
+        (Some(p), _) => (p, "--trial-trc"),
+        (None, Some(p)) => (p, "--trial-events"),
+        (None, None) => {
+            anyhow::bail!("give --trial-trc (markers) or --trial-events (an events CSV)")
+        }
+    };
     let (mot_f, trc_f, osim_f) = (
         file_name(&a.trial_mot),
-        file_name(&a.trial_trc),
+        file_name(events_path),
         file_name(&a.model_osim),
     );
     let subject = Subject::load(&a.subject)?;
     let desc = import_osim_file(&a.model_osim)?;
     let mot = MotionTable::load(&a.trial_mot)?;
-    let trc = MarkerTable::load(&a.trial_trc)?;
+    let trc;
+    let table;
+    let events = if a.trial_trc.is_some() {
+        trc = MarkerTable::load(events_path)?;
+        TrialEvents::Markers(&trc)
+    } else {
+        let text = std::fs::read_to_string(events_path)
+            .with_context(|| format!("{}: cannot read", events_path.display()))?;
+        table = EventTable::from_csv_str(&text, &events_path.display().to_string())?;
+        TrialEvents::Listed(&table)
+    };
     let name = match &a.name {
         Some(n) => n.clone(),
         None => a
@@ -250,13 +275,13 @@ fn extract(a: &ExtractArgs) -> Result<()> {
         model_file: &osim_f,
         mot: &mot,
         mot_file: &mot_f,
-        trc: &trc,
-        trc_file: &trc_f,
+        events,
+        events_file: &trc_f,
     };
     let pattern = extract_pattern(&input, &opts)?;
     let mut header = format!(
         "Gait pattern '{}': one gait cycle in 8 contact phases with discrete targets (gaitopt, models/gaits).\n\
-         Made by `gait pattern extract --trial-mot {mot_f} --trial-trc {trc_f} --model-osim {osim_f}`.\n\
+         Made by `gait pattern extract --trial-mot {mot_f} {events_flag} {trc_f} --model-osim {osim_f}`.\n\
          Figures only, derived from: {} (licence {}).\n",
         pattern.meta.name, pattern.meta.source, pattern.meta.licence
     );

@@ -168,12 +168,111 @@ impl EventTable {
     pub fn last_before(&self, side: Side, kind: EventKind, t: f64) -> Option<f64> {
         self.times(side, kind).into_iter().rev().find(|&x| x < t)
     }
+
+    /// Reads a list of events (for a trial whose events come from force plates, video or a lab's own detection
+    /// rather than from markers): a CSV with the columns `side` (`r`/`l`), `event` (`heel_strike`, `foot_flat`,
+    /// `heel_off` or `toe_off`) and `time` (s, in the IK's time base), one event a row, in any order; lines
+    /// starting with `#` are comments. `file` labels errors.
+    pub fn from_csv_str(text: &str, file: &str) -> Result<EventTable, EventError> {
+        let bad = |line: u64, message: String| EventError::EventsFile {
+            file: file.to_string(),
+            line,
+            message,
+        };
+        let mut reader = csv::ReaderBuilder::new()
+            .comment(Some(b'#'))
+            .trim(csv::Trim::All)
+            .from_reader(text.as_bytes());
+        let header = reader
+            .headers()
+            .map_err(|e| bad(1, format!("unreadable header: {e}")))?
+            .clone();
+        let col = |name: &str| {
+            header.iter().position(|h| h == name).ok_or_else(|| {
+                bad(
+                    1,
+                    format!("no '{name}' column (the columns are side, event, time)"),
+                )
+            })
+        };
+        let (cs, ce, ct) = (col("side")?, col("event")?, col("time")?);
+        let mut events = Vec::new();
+        for rec in reader.records() {
+            let rec = rec.map_err(|e| {
+                bad(
+                    e.position().map_or(0, |p| p.line()),
+                    format!("unreadable row: {e}"),
+                )
+            })?;
+            let line = rec.position().map_or(0, |p| p.line());
+            let field = |i: usize| rec.get(i).unwrap_or("");
+            let side = match field(cs) {
+                "r" | "R" | "right" => Side::Right,
+                "l" | "L" | "left" => Side::Left,
+                other => return Err(bad(line, format!("side = '{other}': expected r or l"))),
+            };
+            let kind = match field(ce) {
+                "heel_strike" => EventKind::HeelStrike,
+                "foot_flat" => EventKind::FootFlat,
+                "heel_off" => EventKind::HeelOff,
+                "toe_off" => EventKind::ToeOff,
+                other => {
+                    return Err(bad(
+                        line,
+                        format!(
+                            "event = '{other}': expected heel_strike, foot_flat, heel_off or toe_off"
+                        ),
+                    ));
+                }
+            };
+            let time = field(ct)
+                .parse::<f64>()
+                .ok()
+                .filter(|t| t.is_finite())
+                .ok_or_else(|| {
+                    bad(
+                        line,
+                        format!("time = '{}' is not a finite number", field(ct)),
+                    )
+                })?;
+            events.push(GaitEvent { side, kind, time });
+        }
+        if events.is_empty() {
+            return Err(bad(1, "no events".into()));
+        }
+        Ok(EventTable::new(events))
+    }
+
+    /// The events as a CSV that [`EventTable::from_csv_str`] reads back.
+    pub fn to_csv(&self) -> String {
+        let mut out = String::from("side,event,time\n");
+        for e in &self.events {
+            let kind = match e.kind {
+                EventKind::HeelStrike => "heel_strike",
+                EventKind::FootFlat => "foot_flat",
+                EventKind::HeelOff => "heel_off",
+                EventKind::ToeOff => "toe_off",
+            };
+            out.push_str(&format!("{},{kind},{}\n", e.side.suffix(), e.time));
+        }
+        out
+    }
 }
 
 /// Errors of event detection.
 #[derive(Debug, Error, PartialEq)]
 #[non_exhaustive]
 pub enum EventError {
+    /// A row of an events file is malformed.
+    #[error("{file}: line {line}: {message}")]
+    EventsFile {
+        /// The events file.
+        file: String,
+        /// The line (1 = the header).
+        line: u64,
+        /// What is wrong.
+        message: String,
+    },
     /// A marker is absent from the file.
     #[error("{file}: marker '{marker}' is not in the file")]
     MissingMarker {

@@ -42,7 +42,7 @@ use super::events::{
 };
 use super::pattern::{
     ContactPlacement, FORMAT_VERSION, GaitPattern, InitialState, JointPeaks, Meta, MidTarget,
-    PatternError, Phase, PhaseKind, Summary, Target,
+    PatternError, Phase, PhaseKind, Spatiotemporal, Target,
 };
 use crate::algorithms::configuration::{difference, integrate, neutral};
 use crate::algorithms::contact::ContactKind;
@@ -133,6 +133,15 @@ impl Default for ExtractOptions {
     }
 }
 
+/// The source of a trial's gait events.
+#[derive(Debug, Clone, Copy)]
+pub enum TrialEvents<'a> {
+    /// Detected from the heel and toe markers (lab frame, Y up; [`events::detect_trc_events`]).
+    Markers(&'a MarkerTable),
+    /// Listed (from force plates, video or a lab's own detection; [`EventTable::from_csv_str`]).
+    Listed(&'a EventTable),
+}
+
 /// The inputs of [`extract_pattern`], with the labels used in errors and in the pattern's metadata.
 #[derive(Debug, Clone, Copy)]
 pub struct TrialInput<'a> {
@@ -144,10 +153,10 @@ pub struct TrialInput<'a> {
     pub mot: &'a MotionTable,
     /// Its label.
     pub mot_file: &'a str,
-    /// The markers (lab frame, Y up).
-    pub trc: &'a MarkerTable,
-    /// Their label.
-    pub trc_file: &'a str,
+    /// Where the gait events come from.
+    pub events: TrialEvents<'a>,
+    /// Its label (a file name).
+    pub events_file: &'a str,
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -474,7 +483,10 @@ pub fn extract_pattern(
             format!("ik_cutoff = {c} Hz must be positive"),
         ));
     }
-    let ev = detect_trc_events(input.trc, &opts.events, input.trc_file)?;
+    let ev = match input.events {
+        TrialEvents::Markers(trc) => detect_trc_events(trc, &opts.events, input.events_file)?,
+        TrialEvents::Listed(table) => table.clone(),
+    };
 
     let urdf = write_urdf(desc, &UrdfOptions::default()).map_err(|e| merr(e.to_string()))?;
     let model = Model::from_urdf_str(&urdf, input.model_file).map_err(|e| merr(e.to_string()))?;
@@ -487,7 +499,7 @@ pub fn extract_pattern(
     let (leg_length, com_reach) = leg_figures(&model, input.model_file)?;
 
     let (traj, cutoff_note) = smoothed_posture(input, opts, &model, &names)?;
-    let e = find_cycle(&ev, traj.t0, traj.end(), input.trc_file)?;
+    let e = find_cycle(&ev, traj.t0, traj.end(), input.events_file)?;
     let mut cycle = Cycle {
         input,
         model: &model,
@@ -814,7 +826,7 @@ impl Cycle<'_> {
     fn initial_and_summary(
         &mut self,
         phases: &[Phase],
-    ) -> Result<(InitialState, Summary), ExtractError> {
+    ) -> Result<(InitialState, Spatiotemporal), ExtractError> {
         let (r, l) = (Side::Right, Side::Left);
         let e = self.e;
         let sole_r0 = self.place(self.frame_of("sole", r)?, e[0]).translation;
@@ -848,7 +860,7 @@ impl Cycle<'_> {
             zmax = zmax.max(z);
         }
         let ds: f64 = [0, 3, 4, 7].iter().map(|&k| phases[k].duration).sum();
-        let summary = Summary {
+        let summary = Spatiotemporal {
             stride_time: r6(stride_time),
             cadence: r6(120.0 / stride_time),
             speed: r6((com8 - com0).dot(&d) / stride_time),
@@ -879,13 +891,17 @@ impl Cycle<'_> {
     ) -> Meta {
         let input = self.input;
         let (flat, foot_height, floor) = (self.flat, self.foot_height, self.floor);
+        let events = match input.events {
+            TrialEvents::Markers(_) => "the markers",
+            TrialEvents::Listed(_) => "the gait events",
+        };
         let hmm = |x: f64| format!("{:+.1} mm", (x - floor) * 1e3);
         Meta {
             name: opts.name.clone(),
             description: format!(
                 "One gait cycle of {} (8 contact phases, Boukheddimi et al. 2020 Sec. III), from right foot flat to right \
-                 foot flat, extracted by `gait pattern extract` from the IK {} and the markers {} played on the model {}.",
-                opts.subject, input.mot_file, input.trc_file, input.model_file
+                 foot flat, extracted by `gait pattern extract` from the IK {} and {events} {} played on the model {}.",
+                opts.subject, input.mot_file, input.events_file, input.model_file
             ),
             source: opts.source.clone(),
             licence: opts.licence.clone(),
@@ -919,8 +935,14 @@ impl Cycle<'_> {
             smoothing: format!(
                 "IK frames t >= {} s; zero-phase 2nd-order Butterworth (forward-backward) at {} on the base position, \
                  the base rotation vector and each joint angle; q interpolated on the manifold, v by central differences \
-                 on the manifold. Events from the markers (12 Hz filter, see gait::events).",
-                opts.ik_start, cutoff_note
+                 on the manifold. {}",
+                opts.ik_start,
+                cutoff_note,
+                match input.events {
+                    TrialEvents::Markers(_) =>
+                        "Events from the markers (12 Hz filter, see gait::events).",
+                    TrialEvents::Listed(_) => "Events as listed in the events file.",
+                }
             ),
             scaled: None,
         }

@@ -23,4 +23,6 @@ pub mod trajectory;
 
 pub mod extract;
 
-pub use extract::{ExtractError, ExtractOptions, TrialInput, extract_pattern, model_joint_names};
+pub use extract::{
+    ExtractError, ExtractOptions, TrialEvents, TrialInput, extract_pattern, model_joint_names,
+};

@@ -161,7 +161,7 @@ pub struct Meta {
 /// Spatio-temporal figures of the cycle.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Summary {
+pub struct Spatiotemporal {
     /// Cycle duration (s): the sum of the phase durations.
     pub stride_time: f64,
     /// Steps per minute.
@@ -305,7 +305,7 @@ pub struct GaitPattern {
     /// Provenance and figures.
     pub meta: Meta,
     /// Spatio-temporal summary.
-    pub summary: Summary,
+    pub summary: Spatiotemporal,
     /// The state at the start of the first phase.
     pub initial: InitialState,
     /// The eight phases.

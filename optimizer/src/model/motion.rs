@@ -41,14 +41,19 @@ pub struct MotionTable {
     pub rows: Vec<Vec<f64>>,
 }
 
+/// A file's text and its label for errors.
+fn read_text(path: &Path) -> Result<(String, String), MotionError> {
+    let file = path.display().to_string();
+    match std::fs::read_to_string(path) {
+        Ok(text) => Ok((text, file)),
+        Err(source) => Err(MotionError::Io { file, source }),
+    }
+}
+
 impl MotionTable {
     /// Reads a `.mot` file.
     pub fn load(path: &Path) -> Result<Self, MotionError> {
-        let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| MotionError::Io {
-            file: file.clone(),
-            source,
-        })?;
+        let (text, file) = read_text(path)?;
         Self::parse(&text, &file)
     }
 
@@ -136,11 +141,7 @@ pub struct MarkerTable {
 impl MarkerTable {
     /// Reads a `.trc` file.
     pub fn load(path: &Path) -> Result<Self, MotionError> {
-        let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| MotionError::Io {
-            file: file.clone(),
-            source,
-        })?;
+        let (text, file) = read_text(path)?;
         Self::parse(&text, &file)
     }
 
