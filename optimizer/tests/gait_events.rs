@@ -152,3 +152,49 @@ fn bad_marker_input_gives_clear_errors() {
             .is_empty()
     );
 }
+
+/// An events CSV reads back what `to_csv` wrote; malformed rows are errors naming the line, never panics.
+#[test]
+fn events_csv_round_trip_and_errors() {
+    use gait_optimizer::gait::events::{EventError, EventKind, EventTable, GaitEvent, Side};
+    let table = EventTable::new(vec![
+        GaitEvent {
+            side: Side::Left,
+            kind: EventKind::ToeOff,
+            time: 0.25,
+        },
+        GaitEvent {
+            side: Side::Right,
+            kind: EventKind::HeelStrike,
+            time: 0.125066,
+        },
+    ]);
+    let back = EventTable::from_csv_str(&table.to_csv(), "e.csv").unwrap();
+    assert_eq!(back, table);
+    for (text, line, needle) in [
+        ("side,event\nr,heel_strike\n", 1, "no 'time' column"),
+        ("side,event,time\nx,heel_strike,0.1\n", 2, "side = 'x'"),
+        ("side,event,time\nr,heel_strike,0.1\nl,toe_off,nan\n", 3, "time = 'nan'"),
+        ("side,event,time\n", 1, "no events"),
+    ] {
+        match EventTable::from_csv_str(text, "e.csv") {
+            Err(e @ EventError::EventsFile { line: l, .. }) => {
+                assert_eq!(l, line, "{text:?}: {e}");
+                assert!(e.to_string().contains(needle), "{e}");
+                assert!(e.to_string().starts_with("e.csv: line"), "{e}");
+            }
+            other => panic!("{text:?}: {other:?}"),
+        }
+    }
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::test_runner::Config { cases: 256, ..Default::default() })]
+    #[test]
+    fn events_csv_reader_never_panics(bytes in proptest::collection::vec(proptest::num::u8::ANY, 0..200)) {
+        let text = String::from_utf8_lossy(&bytes);
+        let _ = gait_optimizer::gait::events::EventTable::from_csv_str(&text, "e.csv");
+        let with_header = format!("side,event,time\n{text}");
+        let _ = gait_optimizer::gait::events::EventTable::from_csv_str(&with_header, "e.csv");
+    }
+}
