@@ -174,7 +174,11 @@ fn events_csv_round_trip_and_errors() {
     for (text, line, needle) in [
         ("side,event\nr,heel_strike\n", 1, "no 'time' column"),
         ("side,event,time\nx,heel_strike,0.1\n", 2, "side = 'x'"),
-        ("side,event,time\nr,heel_strike,0.1\nl,toe_off,nan\n", 3, "time = 'nan'"),
+        (
+            "side,event,time\nr,heel_strike,0.1\nl,toe_off,nan\n",
+            3,
+            "time = 'nan'",
+        ),
         ("side,event,time\n", 1, "no events"),
     ] {
         match EventTable::from_csv_str(text, "e.csv") {
