@@ -75,3 +75,9 @@ pydeps:
 	@[ -x $(VENV)/bin/python ] || python3 -m venv $(VENV)
 	@$(VENV)/bin/python -c "import opensim, numpy" 2>/dev/null || \
 	  $(VENV)/bin/pip install -q $(PY_PKGS)
+
+## Install `gait` into ~/.cargo/bin: it carries its default inputs (models/*.toml, presets, reference, font),
+## so it runs from any directory (tests/cli_anywhere.rs).
+.PHONY: install
+install:
+	$(CARGO) install --path . --locked

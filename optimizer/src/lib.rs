@@ -7,6 +7,7 @@
 
 pub mod algorithms;
 pub mod analysis;
+pub mod builtin;
 pub mod gait;
 pub mod linalg;
 pub mod model;

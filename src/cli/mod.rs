@@ -6,6 +6,7 @@ mod bench;
 mod bench_replay;
 mod bench_solver;
 mod fsio;
+mod inputs;
 mod mjcf;
 mod model;
 mod optimize;

@@ -8,7 +8,7 @@ use gait_optimizer::algorithms::{self, configuration};
 use gait_optimizer::model::osim::import_osim_file;
 use gait_optimizer::model::scaling::{scale, stature};
 use gait_optimizer::model::urdf_writer::read_metadata;
-use gait_optimizer::model::{ModelDescription, Sex, Subject, UrdfOptions, write_urdf};
+use gait_optimizer::model::{ModelDescription, Subject, UrdfOptions, write_urdf};
 use gait_optimizer::multibody::{Data, JointKind, Model};
 use serde::Serialize;
 
@@ -54,9 +54,9 @@ pub struct BuildArgs {
     /// Subject sex, with --height (male or female).
     #[arg(long, value_parser = ["male", "female"])]
     pub sex: Option<String>,
-    /// Model description to scale.
-    #[arg(long, default_value = DEFAULT_MODEL)]
-    pub model: PathBuf,
+    /// Model description to scale; default: models/wholebody.toml as compiled in.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
     /// Also write the markers as frames.
     #[arg(long)]
     pub markers: bool,
@@ -136,16 +136,12 @@ fn subject_of(a: &BuildArgs) -> Result<Subject> {
     let (Some(h), Some(m)) = (a.height, a.mass) else {
         anyhow::bail!("give --subject FILE or both --height and --mass");
     };
-    let sex = match a.sex.as_deref() {
-        None | Some("male") => Sex::Male,
-        Some(_) => Sex::Female,
-    };
-    Ok(Subject::new("cli", h, m, sex, "command line")?)
+    super::inputs::subject_from_figures(h, m, a.sex.as_deref())
 }
 
 fn build(a: &BuildArgs) -> Result<()> {
     let subject = subject_of(a)?;
-    let desc = ModelDescription::load(&a.model)?;
+    let desc = super::inputs::model_description(a.model.as_deref())?;
     let h0 = stature(&desc)?;
     let scaled = scale(&desc, &subject)?;
     if a.osim {

@@ -8,7 +8,6 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use gait_optimizer::gait::figures::gait_figures;
-use gait_optimizer::gait::limits::load_torque_limits;
 use gait_optimizer::gait::model_joint_names;
 use gait_optimizer::gait::mot::trajectory_to_mot;
 use gait_optimizer::gait::pattern::{GaitPattern, TimeScaling};
@@ -38,14 +37,23 @@ pub enum TimeArg {
 #[derive(Debug, Args)]
 pub struct OptimizeArgs {
     /// Subject file(s) (models/subjects/*.toml).
-    #[arg(long, num_args = 1.., required_unless_present = "all")]
+    #[arg(long, num_args = 1.., required_unless_present_any = ["all", "height"])]
     pub subject: Vec<PathBuf>,
+    /// Subject stature (m), instead of a subject file (the id is made of the figures, e.g. `h1.80_m75.0_male`).
+    #[arg(long, requires = "mass", conflicts_with_all = ["subject", "all"], allow_negative_numbers = true)]
+    pub height: Option<f64>,
+    /// Subject mass (kg), with --height.
+    #[arg(long, requires = "height", allow_negative_numbers = true)]
+    pub mass: Option<f64>,
+    /// Subject sex, with --height (default: male).
+    #[arg(long, requires = "height", value_parser = ["male", "female"])]
+    pub sex: Option<String>,
     /// Solve the nine subjects s01–s09 of models/subjects in parallel (outputs in OUT/<id>).
     #[arg(long, conflicts_with = "subject")]
     pub all: bool,
-    /// Gait pattern (phases, targets, `[problem]` settings).
-    #[arg(long, default_value = "models/gaits/oli_walk.toml")]
-    pub gait: PathBuf,
+    /// Gait pattern (phases, targets, `[problem]` settings); default: models/gaits/oli_walk.toml as compiled in.
+    #[arg(long)]
+    pub gait: Option<PathBuf>,
     /// Problem preset: a built-in name (`physical`: the paper made physical, which MuJoCo replays; `paper`: the
     /// paper as written) or a preset file that sets every field (models/presets/*.toml). The gait file's
     /// `[problem]` table and `--max-iter` override single fields.
@@ -54,12 +62,13 @@ pub struct OptimizeArgs {
     /// Output directory: the subject's own for one subject, else one sub-directory per subject.
     #[arg(long)]
     pub out: PathBuf,
-    /// The project's model description.
-    #[arg(long, default_value = "models/wholebody.toml")]
-    pub model: PathBuf,
-    /// Joint torque limits (N·m/kg), the control bounds of Box-FDDP.
-    #[arg(long, default_value = "models/torque_limits.toml")]
-    pub torque_limits: PathBuf,
+    /// The project's model description; default: models/wholebody.toml as compiled in.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Joint torque limits (N·m/kg), the control bounds of Box-FDDP; default: models/torque_limits.toml as
+    /// compiled in.
+    #[arg(long)]
+    pub torque_limits: Option<PathBuf>,
     /// Time scaling of the pattern to the subject.
     #[arg(long, value_enum, default_value = "froude")]
     pub time_scaling: TimeArg,
@@ -87,25 +96,30 @@ struct Outcome {
 
 /// Runs `gait optimize`.
 pub fn run(args: OptimizeArgs) -> Result<()> {
-    let subjects: Vec<PathBuf> = if args.all {
-        (1..=9)
-            .map(|i| PathBuf::from(format!("models/subjects/s{i:02}.toml")))
-            .collect()
-    } else {
-        args.subject.clone()
-    };
     // Read and check every input before solving anything.
-    let desc = ModelDescription::load(&args.model).with_context(|| {
+    let subjects: Vec<(Subject, String)> = if args.all {
+        super::inputs::group()?
+    } else if let (Some(h), Some(m)) = (args.height, args.mass) {
+        let s = super::inputs::subject_from_figures(h, m, args.sex.as_deref())?;
+        vec![(s, "command line".to_string())]
+    } else {
+        let mut v = Vec::new();
+        for p in &args.subject {
+            v.push((Subject::load(p)?, p.display().to_string()));
+        }
+        v
+    };
+    let desc = super::inputs::model_description(args.model.as_deref()).with_context(|| {
         format!(
             "{}: cannot read the model description",
-            args.model.display()
+            model_name(&args)
         )
     })?;
-    let pattern = GaitPattern::load(&args.gait)?;
+    let (pattern, gait_name) = super::inputs::gait_pattern(args.gait.as_deref())?;
     // Preset → the gait file's [problem] table → the command line.
     let mut config = ProblemConfig::preset(&args.preset)?;
     if let Some(table) = &pattern.problem {
-        config = config.overlaid(table, &args.gait.display().to_string())?;
+        config = config.overlaid(table, &gait_name)?;
     }
     if let Some(n) = args.max_iter {
         config.max_iter = n;
@@ -116,15 +130,14 @@ pub fn run(args: OptimizeArgs) -> Result<()> {
     };
     let single = subjects.len() == 1;
     let mut jobs = Vec::new();
-    for path in &subjects {
-        let subject = Subject::load(path)?;
+    for (subject, label) in subjects {
         let out = if single {
             args.out.clone()
         } else {
             args.out.join(&subject.id)
         };
         let (mut gp, urdf, build) = prepare(&desc, &subject, &pattern, &config, time, &args)
-            .with_context(|| format!("{}: cannot build the gait problem", path.display()))?;
+            .with_context(|| format!("{label}: cannot build the gait problem"))?;
         if let Some(dir) = &args.init {
             let file = if dir.join("trajectory.csv").exists() {
                 dir.join("trajectory.csv")
@@ -222,6 +235,13 @@ pub fn run(args: OptimizeArgs) -> Result<()> {
     Ok(())
 }
 
+/// The label of the model description: its file, else the built-in one's.
+fn model_name(args: &OptimizeArgs) -> String {
+    args.model.as_ref().map_or(gait_optimizer::builtin::MODEL.name.to_string(), |p| {
+        p.display().to_string()
+    })
+}
+
 /// Builds the model, scales the pattern and builds the problem; returns it with the URDF text and the build time.
 fn prepare(
     desc: &ModelDescription,
@@ -236,14 +256,14 @@ fn prepare(
     let model = Arc::new(model);
     let scaled = pattern.scaled_to(subject, time)?;
     let joints = model_joint_names(&model);
-    let limits = load_torque_limits(&args.torque_limits, &joints, subject.mass)?;
-    let gp = build_gait_problem(
-        model.clone(),
-        &scaled,
-        config,
-        Some(limits),
-        &args.gait.display().to_string(),
-    )?;
+    let limits = super::inputs::torque_limits(args.torque_limits.as_deref(), &joints, subject.mass)?;
+    let gait_name = args
+        .gait
+        .as_ref()
+        .map_or(gait_optimizer::builtin::GAIT.name.to_string(), |p| {
+            p.display().to_string()
+        });
+    let gp = build_gait_problem(model.clone(), &scaled, config, Some(limits), &gait_name)?;
     Ok((gp, urdf, t0.elapsed().as_secs_f64()))
 }
 
@@ -354,7 +374,7 @@ fn solve_one(
     let guess = gp.trajectory(&gx, &gu);
     let contacts = gp.contacts_per_node();
     let figures = gait_figures(&traj, &contacts, subject.mass)?;
-    let desc = ModelDescription::load(&args.model)?;
+    let desc = super::inputs::model_description(args.model.as_deref())?;
     let mot = trajectory_to_mot(
         &traj,
         &desc,
