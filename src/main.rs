@@ -1,9 +1,7 @@
 //! `gait`: the gaitopt command line (model import, scaling and info; gait patterns; optimization, MuJoCo
 //! validation, reports and benchmarks).
 
-mod check;
-mod cli;
-mod report;
+use gaitopt::cli;
 
 use std::process::ExitCode;
 

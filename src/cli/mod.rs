@@ -7,6 +7,7 @@ mod bench_replay;
 mod bench_solver;
 mod fsio;
 mod inputs;
+pub mod api;
 mod mjcf;
 mod model;
 mod optimize;

@@ -85,6 +85,12 @@ pub struct OptimizeArgs {
     /// the `paper` solution for the `physical` preset. With several subjects: `DIR/<id>/trajectory.csv`.
     #[arg(long, value_name = "DIR")]
     pub init: Option<PathBuf>,
+    /// Problem settings layered over the gait file's `[problem]` table (the Python API's `**overrides`).
+    #[arg(skip)]
+    pub overrides: Option<toml::Table>,
+    /// An observer of every iteration instead of the log or the bar (the Python API's progress callback).
+    #[arg(skip)]
+    pub progress: Option<super::api::ProgressHook>,
 }
 
 /// What a solve produced, for the final table.
@@ -120,6 +126,9 @@ pub fn run(args: OptimizeArgs) -> Result<()> {
     let mut config = ProblemConfig::preset(&args.preset)?;
     if let Some(table) = &pattern.problem {
         config = config.overlaid(table, &gait_name)?;
+    }
+    if let Some(table) = &args.overrides {
+        config = config.overlaid(table, "overrides")?;
     }
     if let Some(n) = args.max_iter {
         config.max_iter = n;
@@ -353,6 +362,9 @@ fn solve_one(
         }
         let mut v = Verbose::new(std::io::stderr());
         solver.solve(&mut gp.problem, &mut [&mut recorder, &mut v])
+    } else if let Some(hook) = &args.progress {
+        let mut hook = hook.clone();
+        solver.solve(&mut gp.problem, &mut [&mut recorder, &mut hook])
     } else if args.quiet {
         solver.solve(&mut gp.problem, &mut [&mut recorder])
     } else {
