@@ -81,3 +81,22 @@ pydeps:
 .PHONY: install
 install:
 	$(CARGO) install --path . --locked
+
+## The Python package `gaitopt` (python/, pyo3 + maturin): `make python` builds its wheel into target/wheels,
+## `make pytest` installs it into a fresh virtualenv (target/pyenv, numpy and pytest from PyPI) and runs
+## python/tests against target/release/gait. `make test` runs them too.
+PY_PKGS   += maturin pytest
+PYENV     ?= target/pyenv
+WHEELS    := target/wheels
+.PHONY: python pytest python-deps
+python-deps: pydeps
+	@[ -x $(VENV)/bin/maturin ] || $(VENV)/bin/pip install -q maturin pytest
+python: python-deps
+	rm -f $(WHEELS)/gaitopt-*.whl
+	CARGO_TARGET_DIR=$(CURDIR)/target $(VENV)/bin/maturin build --release --locked -m python/Cargo.toml \
+	  -i $(VENV)/bin/python --compatibility linux --out $(WHEELS)
+pytest: build python
+	@[ -x $(PYENV)/bin/pytest ] || { python3 -m venv $(PYENV) && $(PYENV)/bin/pip install -q numpy pytest; }
+	$(PYENV)/bin/pip install -q --force-reinstall --no-deps $(WHEELS)/gaitopt-*.whl
+	cd python/tests && GAIT=$(CURDIR)/$(GAIT) $(CURDIR)/$(PYENV)/bin/pytest -q -p no:cacheprovider .
+test: pytest

@@ -158,7 +158,14 @@ fn the_builtin_defaults_give_the_bytes_of_the_named_files() {
         &repo(),
     );
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
-    for f in OUTPUTS {
+    let mut names: Vec<String> = std::fs::read_dir(&a)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert!(names.len() >= OUTPUTS.len(), "{names:?}");
+    for f in &names {
+        let f = f.as_str();
         let (x, y) = (
             std::fs::read(a.join(f)).unwrap(),
             std::fs::read(b.join(f)).unwrap(),

@@ -40,7 +40,6 @@ macro_rules! subject {
         }
     };
 }
-use subject;
 
 /// `models/subjects/s01.toml` … `s09.toml`: the paper's group of nine (generated, see the files).
 pub const SUBJECTS: [BuiltIn; 9] = [
