@@ -94,7 +94,7 @@ python-deps: pydeps
 python: python-deps
 	rm -f $(WHEELS)/gaitopt-*.whl
 	CARGO_TARGET_DIR=$(CURDIR)/target $(VENV)/bin/maturin build --release --locked -m python/Cargo.toml \
-	  -i $(VENV)/bin/python --compatibility linux --out $(WHEELS)
+	  -i $(VENV)/bin/python --compatibility linux --strip --out $(WHEELS)
 pytest: build python
 	@[ -x $(PYENV)/bin/pytest ] || { python3 -m venv $(PYENV) && $(PYENV)/bin/pip install -q numpy pytest; }
 	$(PYENV)/bin/pip install -q --force-reinstall --no-deps $(WHEELS)/gaitopt-*.whl

@@ -58,12 +58,25 @@ fn an_installed_gait_runs_outside_the_repository() {
     let o = run(
         &exe,
         &[
-            "optimize", "--height", "1.8", "--mass", "75", "--out", "x", "--max-iter", "2", "-q",
+            "optimize",
+            "--height",
+            "1.8",
+            "--mass",
+            "75",
+            "--out",
+            "x",
+            "--max-iter",
+            "2",
+            "-q",
         ],
         &work,
     );
     let e = stderr(&o);
-    assert_eq!(o.status.code(), Some(3), "not converged in 2 iterations: {e}");
+    assert_eq!(
+        o.status.code(),
+        Some(3),
+        "not converged in 2 iterations: {e}"
+    );
     assert!(!e.contains("No such file"), "{e}");
     for f in OUTPUTS {
         assert!(work.join("x").join(f).is_file(), "x/{f} missing: {e}");
@@ -76,8 +89,18 @@ fn an_installed_gait_runs_outside_the_repository() {
     let o = run(
         &exe,
         &[
-            "optimize", "--height", "1.62", "--mass", "58.5", "--sex", "female", "--out", "f",
-            "--max-iter", "1", "-q",
+            "optimize",
+            "--height",
+            "1.62",
+            "--mass",
+            "58.5",
+            "--sex",
+            "female",
+            "--out",
+            "f",
+            "--max-iter",
+            "1",
+            "-q",
         ],
         &work,
     );
@@ -94,7 +117,9 @@ fn an_installed_gait_runs_outside_the_repository() {
     // `gait model build --height --mass` and `--osim`, without a model file.
     let o = run(
         &exe,
-        &["model", "build", "--height", "1.8", "--mass", "75", "--out", "m.urdf"],
+        &[
+            "model", "build", "--height", "1.8", "--mass", "75", "--out", "m.urdf",
+        ],
         &work,
     );
     assert!(o.status.success(), "{}", stderr(&o));
@@ -132,7 +157,16 @@ fn the_builtin_defaults_give_the_bytes_of_the_named_files() {
     let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
     let o = run(
         &exe,
-        &["optimize", "--subject", s01, "--out", "a", "--max-iter", "2", "-q"],
+        &[
+            "optimize",
+            "--subject",
+            s01,
+            "--out",
+            "a",
+            "--max-iter",
+            "2",
+            "-q",
+        ],
         tmp.path(),
     );
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
@@ -177,7 +211,10 @@ fn the_builtin_defaults_give_the_bytes_of_the_named_files() {
             y["timings"] = serde_json::Value::Null;
             assert_eq!(x, y, "{f}");
         } else {
-            assert!(x == y, "{f} differs between the built-in and the named inputs");
+            assert!(
+                x == y,
+                "{f} differs between the built-in and the named inputs"
+            );
         }
     }
 }
@@ -197,8 +234,17 @@ fn named_files_override_and_bad_figures_are_refused() {
         let o = run(
             &exe,
             &[
-                "optimize", "--height", "1.8", "--mass", "75", flag, name, "--out", "o",
-                "--max-iter", "1",
+                "optimize",
+                "--height",
+                "1.8",
+                "--mass",
+                "75",
+                flag,
+                name,
+                "--out",
+                "o",
+                "--max-iter",
+                "1",
             ],
             w,
         );
@@ -219,7 +265,16 @@ fn named_files_override_and_bad_figures_are_refused() {
         .join("\n");
     assert_ne!(halved, limits);
     std::fs::write(w.join("half.toml"), halved).unwrap();
-    let base = ["optimize", "--height", "1.8", "--mass", "75", "--max-iter", "1", "-q"];
+    let base = [
+        "optimize",
+        "--height",
+        "1.8",
+        "--mass",
+        "75",
+        "--max-iter",
+        "1",
+        "-q",
+    ];
     let o = run(&exe, &[&base[..], &["--out", "d"]].concat(), w);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
     let o = run(
@@ -241,7 +296,10 @@ fn named_files_override_and_bad_figures_are_refused() {
     for (args, needle) in [
         (vec!["--height", "-1.8", "--mass", "75"], "height"),
         (vec!["--height", "1.8", "--mass", "nan"], "mass"),
-        (vec!["--height", "1.8", "--mass", "75", "--sex", "x"], "--sex"),
+        (
+            vec!["--height", "1.8", "--mass", "75", "--sex", "x"],
+            "--sex",
+        ),
         (vec!["--height", "1.8"], "--mass"),
         (
             vec!["--height", "1.8", "--mass", "75", "--subject", "s.toml"],

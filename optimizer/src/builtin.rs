@@ -54,7 +54,6 @@ pub const SUBJECTS: [BuiltIn; 9] = [
     subject!("s09"),
 ];
 
-
 /// The text and the error label of an input: the file at `path` when one is given, else the built-in one.
 /// A file that cannot be read is an error naming it (never a silent fall-back to the built-in).
 pub fn read_or_builtin(path: Option<&Path>, builtin: BuiltIn) -> std::io::Result<(String, String)> {

@@ -297,7 +297,12 @@ impl Solution {
 
     /// The text of `summary.json` (the Python wrapper parses it).
     fn summary_json(&self) -> PyResult<String> {
-        Ok(self.solved.files.text("summary.json").map_err(py_err)?.to_string())
+        Ok(self
+            .solved
+            .files
+            .text("summary.json")
+            .map_err(py_err)?
+            .to_string())
     }
 
     /// The names of the files `save` writes.
@@ -362,7 +367,7 @@ impl Solution {
     progress = None))]
 fn optimize(
     py: Python<'_>,
-    subject: Subject,
+    subject: PyRef<'_, Subject>,
     preset: String,
     gait: Option<PathBuf>,
     model: Option<PathBuf>,
@@ -389,9 +394,9 @@ fn optimize(
         let raised = raised.clone();
         ProgressHook(Arc::new(move |info| {
             Python::attach(|py| {
-                let r = py.check_signals().and_then(|()| {
-                    cb.call1(py, (info.iter, info.cost, info.stop, info.ffeas))
-                });
+                let r = py
+                    .check_signals()
+                    .and_then(|()| cb.call1(py, (info.iter, info.cost, info.stop, info.ffeas)));
                 match r {
                     Ok(v) => !matches!(v.extract::<bool>(py), Ok(false)),
                     Err(e) => {
@@ -421,7 +426,10 @@ fn optimize(
     if let Some(e) = raised.lock().ok().and_then(|mut s| s.take()) {
         return Err(e);
     }
-    Ok(Solution { solved, subject })
+    Ok(Solution {
+        solved,
+        subject: subject.clone(),
+    })
 }
 
 /// Writes the report of every subject directory of `dir` (`gait report DIR [--out OUT]`); returns the path of
@@ -465,7 +473,10 @@ impl Model {
             )));
         }
         if let Some(i) = a.iter().position(|v| !v.is_finite()) {
-            return Err(PyValueError::new_err(format!("{what}[{i}] = {} is not finite", a[i])));
+            return Err(PyValueError::new_err(format!(
+                "{what}[{i}] = {} is not finite",
+                a[i]
+            )));
         }
         Ok(DVector::from_iterator(n, a.iter().copied()))
     }
@@ -489,7 +500,8 @@ impl Model {
     #[staticmethod]
     #[pyo3(signature = (subject, description = None))]
     fn of(subject: &Subject, description: Option<PathBuf>) -> PyResult<Model> {
-        let (_, urdf) = api::subject_model(&subject.spec, description.as_deref()).map_err(py_err)?;
+        let (_, urdf) =
+            api::subject_model(&subject.spec, description.as_deref()).map_err(py_err)?;
         Model::from_urdf_text(&urdf, &format!("{} (scaled)", subject.inner.id))
     }
 
@@ -592,7 +604,10 @@ impl Model {
         let q = self.vector(q, self.model.nq, "q")?;
         let mm = self.with_data(|m, d| algorithms::crba(m, d, &q).clone())?;
         let n = mm.nrows();
-        let flat: Vec<f64> = (0..n).flat_map(|i| (0..n).map(move |j| (i, j))).map(|(i, j)| mm[(i, j)]).collect();
+        let flat: Vec<f64> = (0..n)
+            .flat_map(|i| (0..n).map(move |j| (i, j)))
+            .map(|(i, j)| mm[(i, j)])
+            .collect();
         Ok(Array2::from_shape_vec((n, n), flat)
             .expect("n × n")
             .into_pyarray(py))

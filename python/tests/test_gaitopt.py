@@ -168,7 +168,12 @@ def test_progress_is_reported_and_can_stop_the_solve(outside):
     seen = []
     sol = gaitopt.optimize(gaitopt.Subject(1.7, 65, "female"), max_iter=4, progress=seen.append)
     assert [i.iter for i in seen] == list(range(sol.iterations)) and sol.iterations == 4
-    assert seen[-1].cost == sol.cost
+    # The callback sees what solver.csv records, bit for bit.
+    lines = sol.file("solver.csv").decode().splitlines()
+    cols = lines[0].split(",")
+    logged = [dict(zip(cols, l.split(","))) for l in lines[1:]]
+    assert [float(r["cost"]) for r in logged] == [i.cost for i in seen]
+    assert [float(r["stop"]) for r in logged] == [i.stop for i in seen]
     stopped = gaitopt.optimize(gaitopt.Subject(1.7, 65, "female"), max_iter=10, progress=lambda i: i.iter < 1)
     assert stopped.status == "stopped" and stopped.iterations == 2
 

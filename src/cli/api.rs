@@ -169,9 +169,8 @@ pub struct Solved {
 
 impl Solved {
     fn from_files(files: Files) -> Result<Solved> {
-        let trajectory =
-            Trajectory::from_csv_str(files.text("trajectory.csv")?, "trajectory.csv")
-                .map_err(anyhow::Error::from)?;
+        let trajectory = Trajectory::from_csv_str(files.text("trajectory.csv")?, "trajectory.csv")
+            .map_err(anyhow::Error::from)?;
         let summary: Summary = serde_json::from_str(files.text("summary.json")?)
             .context("summary.json")
             .map_err(Error::from)?;
@@ -225,7 +224,11 @@ pub fn optimize(req: OptimizeRequest) -> Result<Solved> {
 
 /// Runs `gait validate` on a solve's files (the verdict is returned, never an error) and adds
 /// `feasibility.json` and `replay_closed_loop.csv` to them. Returns the text of `feasibility.json`.
-pub fn validate(files: &mut Files, config: Option<PathBuf>, mujoco: Option<PathBuf>) -> Result<String> {
+pub fn validate(
+    files: &mut Files,
+    config: Option<PathBuf>,
+    mujoco: Option<PathBuf>,
+) -> Result<String> {
     let tmp = tempfile::tempdir().context("cannot create a temporary directory")?;
     files.save(tmp.path())?;
     super::validate::run(super::validate::ValidateArgs {
@@ -262,7 +265,9 @@ pub fn subject_model(subject: &SubjectSpec, model: Option<&Path>) -> Result<(Mod
 /// A subject from figures or a file, checked as `gait optimize` checks it.
 pub fn subject(spec: &SubjectSpec) -> Result<gait_optimizer::model::Subject> {
     Ok(match spec {
-        SubjectSpec::File(p) => gait_optimizer::model::Subject::load(p).map_err(anyhow::Error::from)?,
+        SubjectSpec::File(p) => {
+            gait_optimizer::model::Subject::load(p).map_err(anyhow::Error::from)?
+        }
         SubjectSpec::Figures { height, mass, sex } => {
             super::inputs::subject_from_figures(*height, *mass, sex.as_deref())?
         }

@@ -67,9 +67,9 @@ fn figure(x: f64, decimals: usize) -> String {
 pub fn subject_from_figures(height: f64, mass: f64, sex: Option<&str>) -> Result<Subject> {
     let sex: Sex = match sex {
         None => Sex::Male,
-        Some(s) => s.parse().map_err(|e: String| {
-            super::exit::bad_input(format!("--sex {s}: {e}"))
-        })?,
+        Some(s) => s
+            .parse()
+            .map_err(|e: String| super::exit::bad_input(format!("--sex {s}: {e}")))?,
     };
     let name = match sex {
         Sex::Male => "male",

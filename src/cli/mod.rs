@@ -2,12 +2,12 @@
 //!
 //! Subcommands: `model`, `pattern`, `mjcf`, `optimize`, `validate`, `bench` (and `report`, `run`).
 
+pub mod api;
 mod bench;
 mod bench_replay;
 mod bench_solver;
 mod fsio;
 mod inputs;
-pub mod api;
 mod mjcf;
 mod model;
 mod optimize;

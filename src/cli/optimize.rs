@@ -115,12 +115,8 @@ pub fn run(args: OptimizeArgs) -> Result<()> {
         }
         v
     };
-    let desc = super::inputs::model_description(args.model.as_deref()).with_context(|| {
-        format!(
-            "{}: cannot read the model description",
-            model_name(&args)
-        )
-    })?;
+    let desc = super::inputs::model_description(args.model.as_deref())
+        .with_context(|| format!("{}: cannot read the model description", model_name(&args)))?;
     let (pattern, gait_name) = super::inputs::gait_pattern(args.gait.as_deref())?;
     // Preset → the gait file's [problem] table → the command line.
     let mut config = ProblemConfig::preset(&args.preset)?;
@@ -246,9 +242,11 @@ pub fn run(args: OptimizeArgs) -> Result<()> {
 
 /// The label of the model description: its file, else the built-in one's.
 fn model_name(args: &OptimizeArgs) -> String {
-    args.model.as_ref().map_or(gait_optimizer::builtin::MODEL.name.to_string(), |p| {
-        p.display().to_string()
-    })
+    args.model
+        .as_ref()
+        .map_or(gait_optimizer::builtin::MODEL.name.to_string(), |p| {
+            p.display().to_string()
+        })
 }
 
 /// Builds the model, scales the pattern and builds the problem; returns it with the URDF text and the build time.
@@ -265,7 +263,8 @@ fn prepare(
     let model = Arc::new(model);
     let scaled = pattern.scaled_to(subject, time)?;
     let joints = model_joint_names(&model);
-    let limits = super::inputs::torque_limits(args.torque_limits.as_deref(), &joints, subject.mass)?;
+    let limits =
+        super::inputs::torque_limits(args.torque_limits.as_deref(), &joints, subject.mass)?;
     let gait_name = args
         .gait
         .as_ref()
