@@ -106,6 +106,14 @@ pub fn render(sections: &[Section], figures: &[Figure]) -> String {
     o
 }
 
+/// The page with the 3D viewer's section (`super::viewer`) inserted before the end of its body.
+pub fn with_viewer(page: String, viewer: &str) -> String {
+    match page.rfind("</body>") {
+        Some(i) => format!("{}{viewer}{}", &page[..i], &page[i..]),
+        None => page,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

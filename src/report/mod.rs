@@ -17,6 +17,7 @@ pub mod input;
 pub mod markdown;
 pub mod plots;
 pub mod study;
+pub mod viewer;
 
 pub use input::{KnotShift, SolverLog, SubjectInput, read_subject, subject_dirs};
 
@@ -851,7 +852,11 @@ impl Report {
             ),
             (
                 PathBuf::from("report.html"),
-                html::render(&sections, &figures).into_bytes(),
+                html::with_viewer(
+                    html::render(&sections, &figures),
+                    &viewer::section(&self.subjects)?,
+                )
+                .into_bytes(),
             ),
             (PathBuf::from("report.json"), self.json()?.into_bytes()),
         ];
