@@ -100,3 +100,6 @@ pytest: build python
 	$(PYENV)/bin/pip install -q --force-reinstall --no-deps $(WHEELS)/gaitopt-*.whl
 	cd python/tests && GAIT=$(CURDIR)/$(GAIT) $(CURDIR)/$(PYENV)/bin/pytest -q -p no:cacheprovider .
 test: pytest
+
+## Headless Chromium for the 3D viewer's browser test (tests/report_viewer.rs).
+APT_PKGS += chromium

@@ -411,8 +411,11 @@ fn report_of_nine_synthetic_subjects() {
         FIGURES.len()
     );
     assert!(
-        !html.contains("src=\"figures/") && !html.contains("http"),
-        "not self-contained"
+        !html.contains("src=\"figures/")
+            && !["src=\"http", "href=\"http", "src=\"//", "url(http"]
+                .iter()
+                .any(|n| html.contains(n)),
+        "not self-contained (the inlined three.js holds URL strings, but nothing is loaded from the network)"
     );
     assert!(html.contains("not validated") && html.contains("feasible"));
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
