@@ -68,7 +68,9 @@ fn pixels(path: &Path) -> (Vec<u8>, usize, usize) {
 #[test]
 fn the_viewer_opens_offline_in_chromium_and_moves() {
     let Some(exe) = chromium() else {
-        eprintln!("SKIPPED: chromium is not installed (make deps installs it); the 3D viewer is not checked");
+        eprintln!(
+            "SKIPPED: chromium is not installed (make deps installs it); the 3D viewer is not checked"
+        );
         assert!(
             std::env::var("GAITOPT_REQUIRE_CHROMIUM").as_deref() != Ok("1"),
             "GAITOPT_REQUIRE_CHROMIUM=1 but chromium is not installed"
@@ -108,7 +110,11 @@ fn the_viewer_opens_offline_in_chromium_and_moves() {
     // The viewer's share of the page: its section to the end of the body.
     let start = html.find("<h2 id=\"viewer\">").expect("the viewer section");
     let end = html.rfind("</body>").unwrap();
-    assert!(end - start <= 2_000_000, "the viewer adds {} bytes", end - start);
+    assert!(
+        end - start <= 2_000_000,
+        "the viewer adds {} bytes",
+        end - start
+    );
     assert!(
         !html.contains("src=\"http") && !html.contains("src=\"//"),
         "no script or image from the network"

@@ -115,7 +115,10 @@ fn view_subject(s: &SubjectInput) -> Result<Option<ViewSubject>> {
     Ok(Some(ViewSubject {
         name: s.name.clone(),
         mass: s.mass,
-        t: t.time.iter().map(|&x| (x * 1000.0).round() as i64).collect(),
+        t: t.time
+            .iter()
+            .map(|&x| (x * 1000.0).round() as i64)
+            .collect(),
         points: nj + frames.len(),
         segments,
         contacts: (nj..nj + frames.len()).collect(),
