@@ -361,6 +361,8 @@ impl Solution {
 
 /// Solves the gait of `subject` (see `gaitopt.optimize`). `progress(iter, cost, stop, gaps)` is called after
 /// every iteration with the GIL held; if it returns `False` or raises, the solve stops.
+// One argument per keyword of the Python function (gaitopt.optimize passes them by name).
+#[allow(clippy::too_many_arguments)]
 #[pyfunction]
 #[pyo3(signature = (subject, preset = "physical".to_string(), gait = None, model = None, torque_limits = None,
     time_scaling = "froude", max_iter = None, init = None, parallel_nodes = false, overrides = None,
