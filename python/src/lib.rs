@@ -80,8 +80,9 @@ impl Subject {
     /// A subject file (TOML: id, height, mass, sex), as `gait optimize --subject PATH` reads it.
     #[staticmethod]
     fn load(path: PathBuf) -> PyResult<Self> {
-        let spec = SubjectSpec::File(path);
-        let inner = api::subject(&spec).map_err(py_err)?;
+        let inner = api::subject(&SubjectSpec::File(path.clone())).map_err(py_err)?;
+        // Kept absolute, so a later change of the working directory does not lose the file.
+        let spec = SubjectSpec::File(std::path::absolute(&path).unwrap_or(path));
         Ok(Subject { spec, inner })
     }
 

@@ -31,7 +31,8 @@ def run_gait(gait_bin: Path, args, cwd: Path) -> subprocess.CompletedProcess:
 @pytest.fixture(scope="session")
 def mujoco_available() -> bool:
     """Whether MuJoCo's library is installed (gait validate needs it)."""
-    found = any(Path(d).glob("libmujoco.so*") for d in ["/usr/lib/x86_64-linux-gnu", "/usr/lib", "/usr/local/lib"])
+    dirs = ["/usr/lib/x86_64-linux-gnu", "/usr/lib", "/usr/local/lib"]
+    found = any(any(Path(d).glob("libmujoco.so*")) for d in dirs)
     if not found and os.environ.get("GAITOPT_REQUIRE_MUJOCO") == "1":
         pytest.fail("MuJoCo is required (GAITOPT_REQUIRE_MUJOCO=1) but libmujoco.so is not installed")
     return found

@@ -156,6 +156,14 @@ def test_bad_input_raises_with_the_command_lines_message(outside, gait_bin):
     assert not (outside / "x").exists()
 
 
+def test_a_loaded_subject_survives_a_change_of_directory(repo, tmp_path, monkeypatch):
+    monkeypatch.chdir(repo)
+    s = gaitopt.Subject.load("models/subjects/s02.toml")
+    monkeypatch.chdir(tmp_path)
+    assert s.id == "s02"
+    assert gaitopt.optimize(s, max_iter=1, progress=False).subject.id == "s02"
+
+
 def test_overrides_are_layered_over_the_gait_file(outside):
     s = gaitopt.Subject(1.8, 75)
     a = json.loads(gaitopt.optimize(s, max_iter=1, progress=False).file("problem.json"))
