@@ -83,7 +83,7 @@ install:
 	$(CARGO) install --path . --locked
 
 ## The Python package `gaitopt` (python/, pyo3 + maturin): `make python` builds its wheel into target/wheels,
-## `make pytest` installs it into a fresh virtualenv (target/pyenv, numpy and pytest from PyPI) and runs
+## `make pytest` installs it into a fresh virtualenv (target/pyenv, numpy, pytest and tqdm from PyPI) and runs
 ## python/tests against target/release/gait. `make test` runs them too.
 PY_PKGS   += maturin pytest
 PYENV     ?= target/pyenv
@@ -96,7 +96,7 @@ python: python-deps
 	CARGO_TARGET_DIR=$(CURDIR)/target $(VENV)/bin/maturin build --release --locked -m python/Cargo.toml \
 	  -i $(VENV)/bin/python --compatibility linux --strip --out $(WHEELS)
 pytest: build python
-	@[ -x $(PYENV)/bin/pytest ] || { python3 -m venv $(PYENV) && $(PYENV)/bin/pip install -q numpy pytest; }
+	@[ -x $(PYENV)/bin/pytest ] || { python3 -m venv $(PYENV) && $(PYENV)/bin/pip install -q numpy pytest tqdm; }
 	$(PYENV)/bin/pip install -q --force-reinstall --no-deps $(WHEELS)/gaitopt-*.whl
 	cd python/tests && GAIT=$(CURDIR)/$(GAIT) $(CURDIR)/$(PYENV)/bin/pytest -q -p no:cacheprovider .
 test: pytest

@@ -255,3 +255,11 @@ def test_validate_and_report(s01_pair, tmp_path, mujoco_available):
     assert (tmp_path / "set" / "s01" / "feasibility.json").is_file()
     html = gaitopt.report(tmp_path / "set")
     assert html == tmp_path / "set" / "report" / "report.html" and html.stat().st_size > 10_000
+
+
+def test_progress_goes_to_tqdm_when_it_is_installed(outside, capfd):
+    pytest.importorskip("tqdm", reason="tqdm is not installed: the default progress bar is not checked")
+    sol = gaitopt.optimize(gaitopt.Subject(1.8, 75), max_iter=3)
+    err = capfd.readouterr().err
+    assert sol.iterations == 3
+    assert "gaitopt" in err and "3/3" in err, err
