@@ -92,6 +92,17 @@ fn plan_copy(name: &str) -> PathBuf {
     ] {
         std::fs::copy(s01().join(f), d.join(f)).unwrap();
     }
+    common::seal(
+        &d,
+        gait_optimizer::outputs::OPTIMIZE_MANIFEST,
+        &[
+            "model.urdf",
+            "trajectory.csv",
+            "gains.bin",
+            "summary.json",
+            "problem.json",
+        ],
+    );
     d
 }
 

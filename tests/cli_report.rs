@@ -239,6 +239,7 @@ fn summary(name: &str, mass: f64, i: usize, scale: f64) -> Summary {
             rom_deg: [("knee_angle_r".to_string(), 60.0)].into(),
             peak_vertical_grf_bw: 1.1,
         },
+        model_sha256: None,
     }
 }
 
@@ -346,6 +347,19 @@ fn write_subjects(out: &Path, mot_path: &Path) {
                 ));
             }
             std::fs::write(dir.join("replay_closed_loop.csv"), r).unwrap();
+        }
+        // Complete output sets, as `gait optimize` and `gait validate` leave them.
+        let mut planned = vec!["trajectory.csv", "model.urdf", "summary.json", "solver.csv"];
+        if i < 3 {
+            planned.push("problem.json");
+        }
+        common::seal(&dir, gait_optimizer::outputs::OPTIMIZE_MANIFEST, &planned);
+        if i < 5 {
+            let mut validated = vec!["feasibility.json"];
+            if i == 0 {
+                validated.push("replay_closed_loop.csv");
+            }
+            common::seal(&dir, gait_optimizer::outputs::VALIDATE_MANIFEST, &validated);
         }
     }
 }
@@ -485,7 +499,9 @@ fn report_of_nine_synthetic_subjects() {
     let o = gait(&["report", "out", "--out", "again"], tmp.path());
     assert!(o.status.success(), "{}", common::stderr(&o));
     let (a, b) = (files_under(&dir), files_under(&tmp.path().join("again")));
-    assert_eq!(a.len(), 3 + 2 * FIGURES.len());
+    // report.md, report.html, report.json, the figures, and the manifest report.outputs.json.
+    assert_eq!(a.len(), 4 + 2 * FIGURES.len());
+    assert!(a.iter().any(|(p, _)| p == Path::new("report.outputs.json")));
     assert_eq!(a.len(), b.len());
     for ((pa, da), (pb, db)) in a.iter().zip(&b) {
         assert_eq!(pa, pb);

@@ -52,6 +52,11 @@ fn write_out_dir(dir: &Path, f: &Fixture) {
     std::fs::write(dir.join("model.urdf"), &f.urdf).unwrap();
     std::fs::write(dir.join("trajectory.csv"), f.traj.to_csv_string().unwrap()).unwrap();
     std::fs::write(dir.join("gains.bin"), f.gains.to_bytes()).unwrap();
+    common::seal(
+        dir,
+        gait_optimizer::outputs::OPTIMIZE_MANIFEST,
+        &["model.urdf", "trajectory.csv", "gains.bin"],
+    );
 }
 
 fn names(dir: &Path) -> Vec<String> {

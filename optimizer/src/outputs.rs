@@ -567,6 +567,10 @@ pub struct Summary {
     pub timings: SummaryTimings,
     /// Gait figures of the solution.
     pub gait: GaitFigures,
+    /// sha256 of the `model.urdf` the plan was made for (absent in older files): `gait validate` refuses a
+    /// `model.urdf` of another body.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model_sha256: Option<String>,
 }
 
 /// Timings in `summary.json`.
@@ -598,6 +602,9 @@ pub struct ProblemFile {
     /// How far the contact fit moved each knot posture of the pattern (absent in older files).
     #[serde(default)]
     pub knot_fit: Option<Vec<KnotFitEntry>>,
+    /// sha256 of the plan's `model.urdf` (absent in older files).
+    #[serde(default)]
+    pub model_sha256: Option<String>,
 }
 
 /// One knot posture's contact fit, as `gait optimize` writes it (`gait::problem::KnotFit`).
@@ -628,4 +635,373 @@ pub struct KnotJointShift {
     pub pattern_deg: f64,
     /// Its angle on the contacts (deg).
     pub fitted_deg: f64,
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Ids as file names
+// ---------------------------------------------------------------------------------------------------------------
+
+/// An id that is to become a file or directory name and is not a plain name.
+#[derive(Debug, thiserror::Error)]
+#[error("{file}: {field} = {value:?}: not a plain name ({reason}); an id becomes a file or directory name")]
+pub struct NameError {
+    /// The file (or label) the id comes from.
+    pub file: String,
+    /// The field.
+    pub field: String,
+    /// The id as written.
+    pub value: String,
+    /// What is wrong.
+    pub reason: &'static str,
+}
+
+/// The longest plain name (bytes).
+pub const PLAIN_NAME_MAX: usize = 128;
+
+/// Checks that `value` (field `field` of `file`) can be used as one path component: 1 to
+/// [`PLAIN_NAME_MAX`] characters of `[A-Za-z0-9_.-]`, not starting with `.` or `-`, no `..`. Every id that
+/// becomes a file or directory name (subject ids, study case ids, preset names) passes through here, so that
+/// no id writes outside the directory it is joined to.
+pub fn check_plain_name(value: &str, file: &str, field: &str) -> Result<(), NameError> {
+    let reason = if value.is_empty() {
+        Some("empty")
+    } else if value.len() > PLAIN_NAME_MAX {
+        Some("longer than 128 bytes")
+    } else if value.contains('/') || value.contains('\\') {
+        Some("holds a path separator")
+    } else if value.contains("..") {
+        Some("holds `..`")
+    } else if value.starts_with('.') || value.starts_with('-') {
+        Some("starts with `.` or `-`")
+    } else if !value
+        .chars()
+        .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '.' | '-'))
+    {
+        Some("only letters, digits, `_`, `.` and `-` are allowed")
+    } else {
+        None
+    };
+    match reason {
+        None => Ok(()),
+        Some(reason) => Err(NameError {
+            file: file.to_string(),
+            field: field.to_string(),
+            value: value.to_string(),
+            reason,
+        }),
+    }
+}
+
+/// Checks a relative path of plain names ([`check_plain_name`] for each `/`-separated component), as the
+/// files of a set are named (`figures/a.png`).
+pub fn check_plain_path(value: &str, file: &str, field: &str) -> Result<(), NameError> {
+    if value.is_empty() {
+        return check_plain_name(value, file, field);
+    }
+    for part in value.split('/') {
+        check_plain_name(part, file, field).map_err(|mut e| {
+            e.value = value.to_string();
+            e
+        })?;
+    }
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Output sets: the manifest written last
+// ---------------------------------------------------------------------------------------------------------------
+
+/// The manifest of `gait optimize`'s outputs in an output directory.
+pub const OPTIMIZE_MANIFEST: &str = "outputs.json";
+/// The manifest of `gait validate`'s outputs (`feasibility.json`, `replay_closed_loop.csv`).
+pub const VALIDATE_MANIFEST: &str = "validate.outputs.json";
+/// The manifest of a report directory.
+pub const REPORT_MANIFEST: &str = "report.outputs.json";
+
+/// The sha256 of `bytes`, lower-case hex.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::{Digest, Sha256};
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// One file of a set.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ManifestEntry {
+    /// Size (bytes).
+    pub bytes: u64,
+    /// sha256, lower-case hex.
+    pub sha256: String,
+}
+
+/// A set of files written together into one directory, as a manifest written last: the set is complete when
+/// the manifest is there and every file it lists has its size and hash. Files of the directory that it does not
+/// list (logs, another command's set) are not part of it.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Manifest {
+    /// The command that wrote the set (`gait optimize`, `gait validate`, `gait report`).
+    pub writer: String,
+    /// The files by name (plain names, in the manifest's directory).
+    pub files: BTreeMap<String, ManifestEntry>,
+    /// The manifest of the set this one was made from, with its hash (`gait validate`: the plan's
+    /// `outputs.json`), so that a reader sees when that set was replaced since.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub made_from: Option<(String, String)>,
+}
+
+/// A set that is not complete, or a manifest that cannot be read.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum SetError {
+    /// No manifest: the writer did not finish (or the directory predates manifests).
+    #[error(
+        "{dir}: incomplete output set: no {manifest} (the run that wrote it did not finish; run it again)"
+    )]
+    NoManifest {
+        /// The directory.
+        dir: String,
+        /// The manifest's name.
+        manifest: String,
+    },
+    /// The manifest lists a file that is missing or differs.
+    #[error("{dir}: incomplete output set: {file} {what} ({manifest} lists it; run it again)")]
+    Mismatch {
+        /// The directory.
+        dir: String,
+        /// The manifest's name.
+        manifest: String,
+        /// The file.
+        file: String,
+        /// How it differs.
+        what: String,
+    },
+    /// The manifest is not a manifest.
+    #[error(transparent)]
+    Manifest(#[from] OutputError),
+    /// A name of the manifest is not a plain name.
+    #[error(transparent)]
+    Name(#[from] NameError),
+    /// The set was made from another set that has been replaced since (`gait validate`'s outputs of an older
+    /// plan).
+    #[error(
+        "{dir}: stale output set: {manifest} was made from another {from} than the one there now (run it again)"
+    )]
+    Stale {
+        /// The directory.
+        dir: String,
+        /// The manifest.
+        manifest: String,
+        /// The manifest of the set it was made from.
+        from: String,
+    },
+    /// The plan's `model.urdf` is not the body the plan records.
+    #[error(
+        "{model}: sha256 {found} is not the body of this plan ({record}: model_sha256 {recorded}); the model of \
+         another subject?"
+    )]
+    OtherBody {
+        /// The model file.
+        model: String,
+        /// Its sha256.
+        found: String,
+        /// The file that records the plan's body.
+        record: String,
+        /// The sha256 it records.
+        recorded: String,
+    },
+}
+
+/// Checks that the `model.urdf` of the output directory `dir` is the body its plan was made for: the
+/// `model_sha256` recorded in `problem.json` and `summary.json` (where present) equals the file's hash.
+pub fn check_plan_identity(dir: &std::path::Path) -> Result<(), SetError> {
+    let model = dir.join("model.urdf");
+    let Ok(bytes) = std::fs::read(&model) else {
+        // A missing model is the plan reader's to report.
+        return Ok(());
+    };
+    let found = sha256_hex(&bytes);
+    for record in ["problem.json", "summary.json"] {
+        let path = dir.join(record);
+        let Ok(text) = std::fs::read_to_string(&path) else {
+            continue;
+        };
+        let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else {
+            continue;
+        };
+        if let Some(recorded) = v.get("model_sha256").and_then(|x| x.as_str()) {
+            if recorded != found {
+                return Err(SetError::OtherBody {
+                    model: model.display().to_string(),
+                    found,
+                    record: path.display().to_string(),
+                    recorded: recorded.to_string(),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Checks the plan of output directory `dir`: the body's identity ([`check_plan_identity`]), then that
+/// `gait optimize`'s set is complete ([`OPTIMIZE_MANIFEST`]).
+pub fn check_plan_set(dir: &std::path::Path) -> Result<Manifest, SetError> {
+    check_plan_identity(dir)?;
+    Manifest::check_dir(dir, OPTIMIZE_MANIFEST)
+}
+
+/// Checks `gait validate`'s set in `dir` ([`VALIDATE_MANIFEST`]): complete, and made from the plan that is
+/// there now (the hash of its `outputs.json`).
+pub fn check_validation_set(dir: &std::path::Path) -> Result<Manifest, SetError> {
+    let m = Manifest::check_dir(dir, VALIDATE_MANIFEST)?;
+    if let Some((from, sha)) = &m.made_from {
+        let now = std::fs::read(dir.join(from)).map(|b| sha256_hex(&b)).ok();
+        if now.as_deref() != Some(sha.as_str()) {
+            return Err(SetError::Stale {
+                dir: dir.display().to_string(),
+                manifest: VALIDATE_MANIFEST.to_string(),
+                from: from.clone(),
+            });
+        }
+    }
+    Ok(m)
+}
+
+impl Manifest {
+    /// The manifest of `files` (name, content) written by `writer`.
+    pub fn of(writer: &str, files: &[(String, Vec<u8>)]) -> Manifest {
+        Manifest {
+            writer: writer.to_string(),
+            files: files
+                .iter()
+                .map(|(n, b)| {
+                    (
+                        n.clone(),
+                        ManifestEntry {
+                            bytes: b.len() as u64,
+                            sha256: sha256_hex(b),
+                        },
+                    )
+                })
+                .collect(),
+            made_from: None,
+        }
+    }
+
+    /// The manifest's JSON text.
+    pub fn to_json(&self) -> String {
+        let mut s = serde_json::to_string_pretty(self).unwrap_or_default();
+        s.push('\n');
+        s
+    }
+
+    /// Reads the manifest `name` of `dir` and checks that every file it lists is there with its size and hash.
+    pub fn check_dir(dir: &std::path::Path, name: &str) -> Result<Manifest, SetError> {
+        let d = dir.display().to_string();
+        let path = dir.join(name);
+        let text = match std::fs::read_to_string(&path) {
+            Ok(t) => t,
+            Err(_) => {
+                return Err(SetError::NoManifest {
+                    dir: d,
+                    manifest: name.to_string(),
+                });
+            }
+        };
+        let m: Manifest = from_json_str(&text, &path.display().to_string())?;
+        for (file, e) in &m.files {
+            check_plain_path(file, &path.display().to_string(), "files")?;
+            let mismatch = |what: String| SetError::Mismatch {
+                dir: d.clone(),
+                manifest: name.to_string(),
+                file: file.clone(),
+                what,
+            };
+            let bytes = std::fs::read(dir.join(file)).map_err(|e| mismatch(format!("unreadable: {e}")))?;
+            if bytes.len() as u64 != e.bytes {
+                return Err(mismatch(format!(
+                    "has {} bytes, not {}",
+                    bytes.len(),
+                    e.bytes
+                )));
+            }
+            if sha256_hex(&bytes) != e.sha256 {
+                return Err(mismatch("has another sha256".to_string()));
+            }
+        }
+        Ok(m)
+    }
+
+    /// Whether the manifest `name` of `dir` marks a complete set.
+    pub fn is_complete(dir: &std::path::Path, name: &str) -> bool {
+        Self::check_dir(dir, name).is_ok()
+    }
+}
+
+#[cfg(test)]
+mod set_tests {
+    use super::*;
+
+    #[test]
+    fn plain_names_pass_and_hostile_ids_are_refused_with_the_reason() {
+        for ok in ["s01", "S-01", "oli_walk.v2", "a", "physical"] {
+            check_plain_name(ok, "f.toml", "id").unwrap();
+        }
+        for (bad, why) in [
+            ("../escaped", "separator"),
+            ("..", "`..`"),
+            ("a..b", "`..`"),
+            ("/abs", "separator"),
+            ("a\\b", "separator"),
+            ("", "empty"),
+            (".hidden", "starts with"),
+            ("-rf", "starts with"),
+            ("s 01", "only letters"),
+            ("s01\n", "only letters"),
+            ("é", "only letters"),
+        ] {
+            let e = check_plain_name(bad, "f.toml", "id").unwrap_err().to_string();
+            assert!(e.contains("f.toml") && e.contains("id") && e.contains(why), "{bad:?}: {e}");
+        }
+        assert!(check_plain_name(&"a".repeat(129), "f", "id").is_err());
+        check_plain_name(&"a".repeat(128), "f", "id").unwrap();
+    }
+
+    #[test]
+    fn a_set_is_complete_only_with_its_manifest_and_every_file_as_listed() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        let files = vec![
+            ("a.csv".to_string(), b"1,2\n".to_vec()),
+            ("b.json".to_string(), b"{}".to_vec()),
+        ];
+        for (n, b) in &files {
+            std::fs::write(d.join(n), b).unwrap();
+        }
+        let e = Manifest::check_dir(d, OPTIMIZE_MANIFEST).unwrap_err().to_string();
+        assert!(e.contains("no outputs.json") && e.contains("incomplete"), "{e}");
+        let m = Manifest::of("test", &files);
+        std::fs::write(d.join(OPTIMIZE_MANIFEST), m.to_json()).unwrap();
+        assert_eq!(Manifest::check_dir(d, OPTIMIZE_MANIFEST).unwrap(), m);
+        // Same size, other content.
+        std::fs::write(d.join("a.csv"), b"1,3\n").unwrap();
+        let e = Manifest::check_dir(d, OPTIMIZE_MANIFEST).unwrap_err().to_string();
+        assert!(e.contains("a.csv") && e.contains("sha256"), "{e}");
+        std::fs::write(d.join("a.csv"), b"1,2,3\n").unwrap();
+        let e = Manifest::check_dir(d, OPTIMIZE_MANIFEST).unwrap_err().to_string();
+        assert!(e.contains("a.csv") && e.contains("bytes"), "{e}");
+        std::fs::remove_file(d.join("a.csv")).unwrap();
+        let e = Manifest::check_dir(d, OPTIMIZE_MANIFEST).unwrap_err().to_string();
+        assert!(e.contains("a.csv") && e.contains("unreadable"), "{e}");
+        // A manifest naming a file outside its directory is refused.
+        let mut m2 = m.clone();
+        m2.files.insert("../x".into(), m.files["b.json"].clone());
+        std::fs::write(d.join(OPTIMIZE_MANIFEST), m2.to_json()).unwrap();
+        let e = Manifest::check_dir(d, OPTIMIZE_MANIFEST).unwrap_err().to_string();
+        assert!(e.contains("../x"), "{e}");
+        assert_eq!(sha256_hex(b"abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+    }
 }

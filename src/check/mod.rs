@@ -515,6 +515,9 @@ pub fn record(dir: &Path) -> Result<Record> {
         Some(v) => v.to_string(),
         None => mujoco_version(),
     };
+    // The files read are whole; they must also be complete sets: the plan (for the body in it) and its replay.
+    gait_optimizer::outputs::check_plan_set(dir)?;
+    gait_optimizer::outputs::check_validation_set(dir)?;
     Ok(Record {
         format: BASELINE_FORMAT,
         note: "gait baseline: the figures gait check compares a new run with (docs/check.md). Update it only on \

@@ -96,6 +96,8 @@ fn is_input_error(e: &(dyn std::error::Error + 'static)) -> bool {
         || e.is::<UrdfError>()
         || e.is::<ValidationConfigError>()
         || e.is::<gait_mjcf::config::ConfigError>()
+        || e.is::<gait_optimizer::outputs::SetError>()
+        || e.is::<gait_optimizer::outputs::NameError>()
 }
 
 /// The exit code of an error: the first [`Failure`] of its chain, else [`Code::BadInput`] if the chain holds an

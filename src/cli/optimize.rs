@@ -22,7 +22,8 @@ use gait_optimizer::solvers::observers::{Observer, Recorder, Verbose};
 use gait_optimizer::solvers::{SolveResult, Solver, Status};
 use rayon::prelude::*;
 
-use super::fsio::write_atomic;
+use super::fsio::OutputSet;
+use gait_optimizer::outputs::OPTIMIZE_MANIFEST;
 use super::progress::SolveProgress;
 
 /// Time scaling of the pattern to the subject's stature.
@@ -116,8 +117,21 @@ pub fn run(args: OptimizeArgs) -> Result<()> {
     };
     let single = subjects.len() == 1;
     let mut jobs = Vec::new();
+    let mut ids: std::collections::BTreeMap<String, PathBuf> = Default::default();
     for path in &subjects {
+        // Subject::load refuses an id that is not a plain name: it becomes OUT/<id>.
         let subject = Subject::load(path)?;
+        if let Some(prev) = ids.insert(subject.id.clone(), path.clone()) {
+            if !single {
+                return Err(super::exit::bad_input(format!(
+                    "{}: id '{}' is also the id of {} (both would write {})",
+                    path.display(),
+                    subject.id,
+                    prev.display(),
+                    args.out.join(&subject.id).display()
+                )));
+            }
+        }
         let out = if single {
             args.out.clone()
         } else {
@@ -131,11 +145,16 @@ pub fn run(args: OptimizeArgs) -> Result<()> {
             } else {
                 dir.join(&subject.id).join("trajectory.csv")
             };
-            let (xs, us) = initial_guess(&file, &gp)?;
+            let (xs, us) = initial_guess(&file, &gp)
+                .with_context(|| format!("{}: refused as the initial guess", file.display()))?;
             gp.guess_xs = xs;
             gp.guess_us = us;
         }
         jobs.push((subject, out, gp, urdf, build));
+    }
+    // An output directory that cannot be made is refused before solving, not after.
+    for (_, out, ..) in &jobs {
+        check_out_dir(out)?;
     }
     let verbose = single && !args.quiet;
     let outcomes: Vec<Result<Outcome>> = if single {
@@ -247,40 +266,36 @@ fn prepare(
     Ok((gp, urdf, t0.elapsed().as_secs_f64()))
 }
 
-/// States and controls of an initial guess.
-type Guess = (Vec<nalgebra::DVector<f64>>, Vec<nalgebra::DVector<f64>>);
-
-/// States and controls of a previous solution, checked against the problem's layout.
-fn initial_guess(file: &Path, gp: &GaitProblem) -> Result<Guess> {
+/// States and controls of a previous solution, checked against the problem like a plan
+/// ([`GaitProblem::guess_from`]: joint names and order, rows, node times and phases, finite values).
+fn initial_guess(file: &Path, gp: &GaitProblem) -> Result<gait_optimizer::gait::problem::GuessStates> {
     let name = file.display().to_string();
     let text = std::fs::read_to_string(file)
         .with_context(|| format!("{name}: cannot read the initial guess"))?;
     let t = gait_optimizer::gait::trajectory::Trajectory::from_csv_str(&text, &name)?;
-    let n = gp.nodes.len();
-    if t.len() != n {
-        bail!(
-            "{name}: {} rows, the problem has {n} nodes (another subject, pattern or time step?)",
-            t.len()
-        );
+    Ok(gp.guess_from(&t, &name)?)
+}
+
+/// Refuses an output directory that cannot be created: an existing non-directory at `out` or at its nearest
+/// existing ancestor (`--out` under a regular file).
+fn check_out_dir(out: &Path) -> Result<()> {
+    let mut p = out;
+    loop {
+        match std::fs::metadata(p) {
+            Ok(m) if m.is_dir() => return Ok(()),
+            Ok(_) => {
+                return Err(super::exit::bad_input(format!(
+                    "{}: cannot be the output directory: {} is not a directory",
+                    out.display(),
+                    p.display()
+                )));
+            }
+            Err(_) => match p.parent() {
+                Some(parent) if !parent.as_os_str().is_empty() => p = parent,
+                _ => return Ok(()),
+            },
+        }
     }
-    let m = &gp.model;
-    if t.joint_names.len() != m.nu() {
-        bail!(
-            "{name}: {} joints, the model has {}",
-            t.joint_names.len(),
-            m.nu()
-        );
-    }
-    let xs = (0..n)
-        .map(|k| {
-            let mut x = nalgebra::DVector::zeros(m.nq + m.nv);
-            x.rows_mut(0, m.nq).copy_from(&t.q[k]);
-            x.rows_mut(m.nq, m.nv).copy_from(&t.v[k]);
-            x
-        })
-        .collect();
-    let us = (0..n - 1).map(|k| t.tau[k].clone()).collect();
-    Ok((xs, us))
 }
 
 /// A joint change of the contact fit (deg) that the terminal line counts as large.
@@ -360,7 +375,12 @@ fn solve_one(
         &desc,
         &format!("{} {} gait (gaitopt)", subject.id, config.preset),
     )?;
-    let problem_json = gp.describe("model.urdf", &solver.settings, config.solver);
+    let mut problem_json = gp.describe("model.urdf", &solver.settings, config.solver);
+    // The body's identity: `gait validate` refuses a model.urdf of another body under this plan.
+    let model_sha256 = gait_optimizer::outputs::sha256_hex(urdf.as_bytes());
+    if let Some(o) = problem_json.as_object_mut() {
+        o.insert("model_sha256".into(), model_sha256.clone().into());
+    }
     let gains = Gains {
         k: solver.gains.clone(),
     };
@@ -390,9 +410,8 @@ fn solve_one(
             build,
         },
         gait: figures,
+        model_sha256: Some(model_sha256),
     };
-    std::fs::create_dir_all(out)
-        .with_context(|| format!("{}: cannot create the directory", out.display()))?;
     let files: Vec<(&str, Vec<u8>)> = vec![
         ("model.urdf", urdf.as_bytes().to_vec()),
         ("trajectory.csv", traj.to_csv_string()?.into_bytes()),
@@ -403,15 +422,19 @@ fn solve_one(
         ("gains.bin", gains.to_bytes()),
         ("summary.json", serde_json::to_vec_pretty(&summary)?),
     ];
-    for (name, bytes) in &files {
-        write_atomic(&out.join(name), bytes)?;
-    }
     // The OpenSim round trip (docs/opensim.md): the scaled model and the planned contact forces as external loads.
     let scaled = gait_optimizer::model::scaling::scale(&desc, subject)?;
     let osim = gait_optimizer::gait::osim_export::export(&scaled, &gp.model, &traj, &subject.id)?;
-    for (name, text) in osim.files() {
-        write_atomic(&out.join(name), text.as_bytes())?;
+    // Everything is computed: the outputs are written as one set, its manifest (outputs.json) last.
+    let mut set = OutputSet::new(out, OPTIMIZE_MANIFEST, "gait optimize");
+    for (name, bytes) in files {
+        set.add(name, bytes);
     }
+    for (name, text) in osim.files() {
+        set.add(name, text.as_bytes().to_vec());
+    }
+    set.commit()
+        .with_context(|| format!("{}: outputs not written", out.display()))?;
     Ok(Outcome {
         id: subject.id.clone(),
         result,

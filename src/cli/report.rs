@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Args;
 
-use super::fsio::write_atomic;
+use super::fsio::OutputSet;
 use crate::report::Report;
 
 /// `gait report`.
@@ -28,11 +28,7 @@ pub fn run(a: ReportArgs) -> Result<()> {
     }
     let report = Report::build(&a.out_dir, &dest)?;
     let files = report.files()?;
-    std::fs::create_dir_all(dest.join("figures"))
-        .with_context(|| format!("{}: cannot create the report folder", dest.display()))?;
-    for (rel, bytes) in &files {
-        write_atomic(&dest.join(rel), bytes)?;
-    }
+    write_set(&dest, files)?;
     println!("report: {}", dest.join("report.html").display());
     println!("        {}", dest.join("report.md").display());
     print!("{}", report.table_i_summary());
@@ -42,11 +38,26 @@ pub fn run(a: ReportArgs) -> Result<()> {
 /// `gait report STUDY_OUT`: the population report of a `gait study` output (see `crate::report::study`).
 fn study_report(dir: &std::path::Path, dest: &std::path::Path) -> Result<()> {
     let files = crate::report::study::study_report_files(dir)?;
-    std::fs::create_dir_all(dest.join("figures"))
-        .with_context(|| format!("{}: cannot create the report folder", dest.display()))?;
-    for (rel, bytes) in &files {
-        write_atomic(&dest.join(rel), bytes)?;
-    }
+    write_set(&dest, files)?;
     println!("study report: {}", dest.join("report.md").display());
     Ok(())
+}
+
+/// Writes the report's files as one set (its manifest `report.outputs.json` last).
+fn write_set(dest: &std::path::Path, files: Vec<(PathBuf, Vec<u8>)>) -> Result<()> {
+    std::fs::create_dir_all(dest.join("figures"))
+        .with_context(|| format!("{}: cannot create the report folder", dest.display()))?;
+    let mut set = OutputSet::new(
+        dest,
+        gait_optimizer::outputs::REPORT_MANIFEST,
+        "gait report",
+    );
+    for (rel, bytes) in files {
+        let name = rel
+            .to_str()
+            .with_context(|| format!("{}: not a UTF-8 file name", rel.display()))?;
+        set.add(name, bytes);
+    }
+    set.commit()
+        .with_context(|| format!("{}: report not written", dest.display()))
 }

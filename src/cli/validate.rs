@@ -10,7 +10,8 @@ use gait_mjcf::{MujocoConfig, config::DEFAULT_CONFIG_NAME};
 use gait_validate::config::DEFAULT_VALIDATION_NAME;
 use gait_validate::{Plan, ValidationConfig, validate};
 
-use super::fsio::write_atomic;
+use super::fsio::OutputSet;
+use gait_optimizer::outputs::{OPTIMIZE_MANIFEST, VALIDATE_MANIFEST};
 
 /// `gait validate`.
 #[derive(Debug, Args)]
@@ -46,6 +47,18 @@ pub fn load_configs(
         Some(p) => MujocoConfig::load(p)?,
         None => MujocoConfig::default(),
     };
+    // MuJoCo silently raises a contact time constant below 2 × timestep (the stiff run would equal a softer
+    // one); models/mujoco.toml's solref already refuses it, the stiff run's time constant likewise.
+    let tc = vcfg.attribution.stiff_time_constant;
+    if tc < 2.0 * mcfg.timestep {
+        return Err(super::exit::bad_input(format!(
+            "{}: attribution.stiff_time_constant = {tc} s is below 2 × timestep = {} s of {} (MuJoCo would \
+             silently raise it)",
+            config.map_or_else(|| DEFAULT_VALIDATION_NAME.to_string(), |p| p.display().to_string()),
+            2.0 * mcfg.timestep,
+            mujoco.map_or_else(|| DEFAULT_CONFIG_NAME.to_string(), |p| p.display().to_string()),
+        )));
+    }
     Ok((vcfg, mcfg))
 }
 
@@ -63,15 +76,30 @@ pub fn run(a: ValidateArgs) -> Result<()> {
         ),
     );
     let plan = Plan::load(&a.out_dir)?;
-    let v = validate(&plan, &vcfg, &mcfg, (&names.0, &names.1))?;
-    // Everything is computed: write the time series, then the report (removing the series if the report fails).
+    // The files read are whole; they must also be one complete set of `gait optimize`, for the body in it.
+    gait_optimizer::outputs::check_plan_set(&a.out_dir)?;
+    let v = validate(&plan, &vcfg, &mcfg, (&names.0, &names.1)).with_context(|| {
+        format!(
+            "{}: replay with the settings of {} and {}",
+            a.out_dir.display(),
+            names.0,
+            names.1
+        )
+    })?;
+    // Everything is computed: the time series and the report are written as one set, its manifest last, made
+    // from the plan's set as it is now.
     let csv = a.out_dir.join("replay_closed_loop.csv");
     let json = a.out_dir.join("feasibility.json");
-    write_atomic(&csv, v.closed_loop_csv.as_bytes())?;
-    if let Err(e) = write_atomic(&json, v.json().as_bytes()) {
-        let _ = std::fs::remove_file(&csv);
-        return Err(e).context("feasibility.json not written");
-    }
+    let manifest = a.out_dir.join(OPTIMIZE_MANIFEST);
+    let plan_sha = std::fs::read(&manifest)
+        .map(|b| gait_optimizer::outputs::sha256_hex(&b))
+        .with_context(|| format!("{}: cannot read", manifest.display()))?;
+    let mut set = OutputSet::new(&a.out_dir, VALIDATE_MANIFEST, "gait validate");
+    set.add("replay_closed_loop.csv", v.closed_loop_csv.clone().into_bytes());
+    set.add("feasibility.json", v.json().into_bytes());
+    set.made_from(OPTIMIZE_MANIFEST, plan_sha);
+    set.commit()
+        .with_context(|| format!("{}: feasibility.json not written", a.out_dir.display()))?;
     let r = &v.report;
     let pc = &r.plan_check;
     println!(

@@ -214,6 +214,12 @@ pub fn read_subject(dir: &Path) -> Result<SubjectInput> {
         None
     };
     let upath = dir.join("model.urdf");
+    // The files read are whole; they must also be complete sets: `gait optimize`'s (for the body in it) and,
+    // where the subject was validated, `gait validate`'s, made from this plan.
+    gait_optimizer::outputs::check_plan_set(dir)?;
+    if feasibility.is_some() || replay.is_some() {
+        gait_optimizer::outputs::check_validation_set(dir)?;
+    }
     Ok(SubjectInput {
         name,
         dir: dir.to_path_buf(),

@@ -156,6 +156,12 @@ fn read_row(dir: &Path, entry: &Value, manifest: &Path) -> Result<Row> {
         peak_joint: None,
         rom: [None; 12],
     };
+    // An id read from study.json names a directory: a plain name only.
+    gait_optimizer::outputs::check_plain_name(
+        &row.id,
+        &dir.join("study.json").display().to_string(),
+        "cases.id",
+    )?;
     let case_dir = dir.join("cases").join(&row.id);
     let case_file = case_dir.join("case.json");
     if !case_file.is_file() {

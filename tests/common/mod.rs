@@ -43,3 +43,22 @@ pub fn assert_clean_failure(o: &Output, needles: &[&str]) {
         assert!(e.contains(n), "stderr lacks '{n}': {e}");
     }
 }
+
+/// Writes the manifest `manifest` (e.g. `outputs.json`) of the files `names` of `dir` as they are now, as
+/// `gait optimize`/`gait validate` write it last: the directory becomes a complete output set.
+pub fn seal(dir: &Path, manifest: &str, names: &[&str]) {
+    let files: Vec<(String, Vec<u8>)> = names
+        .iter()
+        .map(|n| (n.to_string(), std::fs::read(dir.join(n)).expect("a file to seal")))
+        .collect();
+    let mut m = gait_optimizer::outputs::Manifest::of("test", &files);
+    if manifest == gait_optimizer::outputs::VALIDATE_MANIFEST {
+        if let Ok(b) = std::fs::read(dir.join(gait_optimizer::outputs::OPTIMIZE_MANIFEST)) {
+            m.made_from = Some((
+                gait_optimizer::outputs::OPTIMIZE_MANIFEST.to_string(),
+                gait_optimizer::outputs::sha256_hex(&b),
+            ));
+        }
+    }
+    std::fs::write(dir.join(manifest), m.to_json()).unwrap();
+}

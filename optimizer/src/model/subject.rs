@@ -121,6 +121,14 @@ impl Subject {
         if self.id.trim().is_empty() {
             return Err(bad("id", format!("{:?}", self.id), "is empty".into()));
         }
+        // The id names the subject's output directory (`gait optimize --all`, studies).
+        if let Err(e) = crate::outputs::check_plain_name(&self.id, file, "id") {
+            return Err(bad(
+                "id",
+                format!("{:?}", self.id),
+                format!("not a plain name ({}); it becomes a directory name", e.reason),
+            ));
+        }
         let (hl, hh) = HEIGHT_BOUNDS;
         if !(self.height.is_finite() && self.height > hl && self.height < hh) {
             return Err(bad(
@@ -235,6 +243,19 @@ mod tests {
         for s in &g {
             s.validate("group").unwrap();
         }
+    }
+
+    #[test]
+    fn an_id_that_is_not_a_plain_name_is_refused_naming_file_and_field() {
+        for id in ["../escaped", "/tmp/x", "a/b", "..", ".hidden", "s 01"] {
+            let text = format!("id={id:?}\nheight=1.7\nmass=70\nsex='male'\n");
+            let e = Subject::from_toml_str(&text, "a.toml").unwrap_err().to_string();
+            assert!(
+                e.contains("a.toml") && e.contains("'id'") && e.contains("plain name"),
+                "{id}: {e}"
+            );
+        }
+        Subject::from_toml_str("id='s-01_b'\nheight=1.7\nmass=70\nsex='male'\n", "a.toml").unwrap();
     }
 
     #[test]

@@ -200,7 +200,12 @@ fn attempt(
             Step::Walk => unreachable!("refused when the study is loaded"),
         };
         let (code, seconds) = run_child(cmd, &log)?;
-        let ok = work.join(product).is_file();
+        // Done when the step's outputs are a complete set (its manifest written last, every file as listed).
+        let ok = work.join(product).is_file()
+            && match step {
+                Step::Optimize => gait_optimizer::outputs::check_plan_set(work).is_ok(),
+                _ => gait_optimizer::outputs::check_validation_set(work).is_ok(),
+            };
         records.push(StepRecord {
             step,
             seconds,
@@ -220,7 +225,7 @@ fn attempt(
             return Ok((
                 records,
                 Some(format!(
-                    "{name}: {how}, no {product}; last output:\n{}",
+                    "{name}: {how}, no complete set with {product}; last output:\n{}",
                     tail(&text, 8)
                 )),
             ));

@@ -356,6 +356,8 @@ impl Study {
                             id.push('-');
                             id.push_str(&plain_name(d));
                         }
+                        // The id names the case's directory (OUT/cases/<id>).
+                        gait_optimizer::outputs::check_plain_name(&id, &name, "case id")?;
                         if case_ids.insert(id.clone(), ()).is_some() {
                             bail!(
                                 "{name}: two cases have the id {id:?} (two presets with the same file name?)"

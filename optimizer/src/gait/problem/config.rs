@@ -292,14 +292,16 @@ impl ProblemConfig {
                 (Some(slot), _) => *slot = value.clone(),
             }
         }
-        serde_path_to_error::deserialize(toml::Value::Table(base)).map_err(
+        let c: ProblemConfig = serde_path_to_error::deserialize(toml::Value::Table(base)).map_err(
             |e: serde_path_to_error::Error<toml::de::Error>| {
                 config_error(
                     file,
                     format!("problem.{}: {}", e.path(), e.inner().message()),
                 )
             },
-        )
+        )?;
+        c.check(file)?;
+        Ok(c)
     }
 
     /// The landing placement and velocity weights.
@@ -322,12 +324,37 @@ impl ProblemConfig {
             value,
             reason: reason.into(),
         };
-        if !(self.dt_max > 0.0 && self.dt_max <= 0.05) {
+        // The preset's name is recorded in the outputs and names study cases: a plain name.
+        if let Err(e) = crate::outputs::check_plain_name(&self.preset, file, "preset") {
+            return Err(bad(
+                "preset",
+                format!("{:?}", self.preset),
+                &format!("not a plain name ({})", e.reason),
+            ));
+        }
+        // The lower bound keeps the node count (duration / dt_max) to what a solve can allocate.
+        if !(self.dt_max >= 1e-3 && self.dt_max <= 0.05) {
             return Err(bad(
                 "dt_max",
                 self.dt_max.to_string(),
-                "must be in (0, 0.05] s",
+                "must be in [0.001, 0.05] s",
             ));
+        }
+        if !(1..=1_000_000).contains(&self.max_iter) {
+            return Err(bad(
+                "max_iter",
+                self.max_iter.to_string(),
+                "must be in [1, 1000000]",
+            ));
+        }
+        for (joint, [lo, hi]) in &self.joint_range_deg {
+            if !(lo.is_finite() && hi.is_finite() && lo < hi && *lo >= -360.0 && *hi <= 360.0) {
+                return Err(bad(
+                    &format!("joint_range_deg.{joint}"),
+                    format!("[{lo}, {hi}]"),
+                    "must be finite degrees, lower < upper, within [-360, 360]",
+                ));
+            }
         }
         if !(self.baumgarte.iter().all(|g| *g >= 0.0 && g.is_finite())) {
             return Err(bad(
@@ -366,11 +393,11 @@ impl ProblemConfig {
                 return Err(bad(n, v.to_string(), "must be finite and ≥ 0"));
             }
         }
-        if self.cone_facets < 3 {
+        if !(3..=64).contains(&self.cone_facets) {
             return Err(bad(
                 "cone_facets",
                 self.cone_facets.to_string(),
-                "needs at least 3",
+                "must be in [3, 64]",
             ));
         }
         if !(self.clearance >= 0.0 && self.clearance < 0.2) {
@@ -380,11 +407,18 @@ impl ProblemConfig {
                 "must be in [0, 0.2) m",
             ));
         }
-        if !(self.velocity_limit > 0.0) {
+        if !(self.velocity_limit > 0.0 && self.velocity_limit.is_finite()) {
             return Err(bad(
                 "velocity_limit",
                 self.velocity_limit.to_string(),
-                "must be positive",
+                "must be finite and positive",
+            ));
+        }
+        if !(self.cop_toe_margin < 0.2) {
+            return Err(bad(
+                "cop_toe_margin",
+                self.cop_toe_margin.to_string(),
+                "must be below 0.2 m",
             ));
         }
         if !(self.th_stop > 0.0 && self.th_stop.is_finite()) {
@@ -450,6 +484,20 @@ mod tests {
             ("[weights]\nslip = 1.0\n", "problem.weights.slip"),
             ("preset = \"paper\"\n", "problem.preset"),
             ("clearance = \"high\"\n", "clearance"),
+            ("th_stop = nan\n", "problem.th_stop"),
+            ("th_stop = inf\n", "problem.th_stop"),
+            ("dt_max = 1e-9\n", "problem.dt_max"),
+            ("dt_max = nan\n", "problem.dt_max"),
+            ("max_iter = 0\n", "problem.max_iter"),
+            ("mu = inf\n", "problem.mu"),
+            ("velocity_limit = inf\n", "problem.velocity_limit"),
+            ("cone_facets = 100000000000\n", "problem.cone_facets"),
+            ("clearance = nan\n", "problem.clearance"),
+            ("baumgarte = [nan, 1.0]\n", "problem.baumgarte"),
+            ("torsion = -inf\n", "problem.torsion"),
+            ("[weights]\ncom = nan\n", "problem.weights.com"),
+            ("[joint_range_deg]\nknee_angle_r = [nan, 0.0]\n", "problem.joint_range_deg.knee_angle_r"),
+            ("[joint_range_deg]\nknee_angle_r = [10.0, 0.0]\n", "problem.joint_range_deg.knee_angle_r"),
         ] {
             let t: toml::Table = toml::from_str(table).unwrap();
             let e = physical.overlaid(&t, "g.toml").unwrap_err().to_string();

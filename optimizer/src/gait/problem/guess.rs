@@ -70,3 +70,111 @@ pub(super) fn guess_controls(
     }
     us
 }
+
+/// A guess's states and controls.
+pub type GuessStates = (Vec<DVector<f64>>, Vec<DVector<f64>>);
+
+impl super::GaitProblem {
+    /// The states and controls of a previous solution `t` (read from `file`) as this problem's guess, checked
+    /// as `gait validate` checks a plan: the joint columns by name and in the model's order, one row per node
+    /// at the node's time and phase, every value finite, unit base quaternions. A guess of another subject,
+    /// pattern, time step or model is refused naming `file`, before any solve.
+    pub fn guess_from(
+        &self,
+        t: &crate::gait::trajectory::Trajectory,
+        file: &str,
+    ) -> Result<GuessStates, super::GaitProblemError> {
+        let err = |field: &str, value: String, reason: String| super::GaitProblemError::Invalid {
+            file: file.to_string(),
+            field: field.to_string(),
+            value,
+            reason,
+        };
+        t.check(file).map_err(|e| super::GaitProblemError::Config {
+            file: file.to_string(),
+            message: match e {
+                crate::gait::trajectory::TrajectoryError::Format { what, .. } => what,
+            },
+        })?;
+        let m = &*self.model;
+        let names = crate::gait::model_joint_names(m);
+        if t.joint_names.len() != names.len() || t.joint_names.iter().zip(&names).any(|(a, b)| a != b) {
+            let at = names
+                .iter()
+                .zip(&t.joint_names)
+                .position(|(a, b)| a != b)
+                .unwrap_or(names.len().min(t.joint_names.len()));
+            return Err(err(
+                "joint columns",
+                format!(
+                    "{} joints, column {}: '{}'",
+                    t.joint_names.len(),
+                    at + 1,
+                    t.joint_names.get(at).map_or("none", String::as_str)
+                ),
+                format!(
+                    "the model has {} joints in q order, joint {} is '{}' (another model, or columns swapped?)",
+                    names.len(),
+                    at + 1,
+                    names.get(at).copied().unwrap_or("none")
+                ),
+            ));
+        }
+        let n = self.nodes.len();
+        if t.len() != n {
+            return Err(err(
+                "rows",
+                t.len().to_string(),
+                format!("the problem has {n} nodes (another subject, pattern or time step?)"),
+            ));
+        }
+        for (k, node) in self.nodes.iter().enumerate() {
+            let row = k + 1;
+            if !((t.time[k] - node.time).abs() <= 1e-9 * (1.0 + node.time.abs())) {
+                return Err(err(
+                    &format!("row {row}: time"),
+                    t.time[k].to_string(),
+                    format!(
+                        "node {k} of the problem is at {} s (another subject, pattern or time step?)",
+                        node.time
+                    ),
+                ));
+            }
+            if t.phase[k] != node.phase + 1 {
+                return Err(err(
+                    &format!("row {row}: phase"),
+                    t.phase[k].to_string(),
+                    format!("node {k} of the problem is in phase {}", node.phase + 1),
+                ));
+            }
+            let columns = [("q", &t.q[k]), ("v", &t.v[k]), ("tau", &t.tau[k])];
+            for (what, x) in columns {
+                if let Some(i) = x.iter().position(|x| !x.is_finite()) {
+                    return Err(err(
+                        &format!("row {row}: {what}[{i}]"),
+                        x[i].to_string(),
+                        "must be finite".into(),
+                    ));
+                }
+            }
+            let qn = t.q[k].rows(3, 4).norm();
+            if !((qn - 1.0).abs() < 1e-6) {
+                return Err(err(
+                    &format!("row {row}: base quaternion"),
+                    format!("norm {qn}"),
+                    "must be a unit quaternion".into(),
+                ));
+            }
+        }
+        let xs = (0..n)
+            .map(|k| {
+                let mut x = DVector::zeros(m.nq + m.nv);
+                x.rows_mut(0, m.nq).copy_from(&t.q[k]);
+                x.rows_mut(m.nq, m.nv).copy_from(&t.v[k]);
+                x
+            })
+            .collect();
+        let us = (0..n - 1).map(|k| t.tau[k].clone()).collect();
+        Ok((xs, us))
+    }
+}

@@ -78,6 +78,7 @@ use nalgebra::DVector;
 use thiserror::Error;
 
 pub use config::{ComFromPosture, DEFAULT_PRESET, PRESETS, ProblemConfig, Weights};
+pub use guess::GuessStates;
 pub use layout::NodeInfo;
 pub use targets::{JointShift, KNOT_FIT_LISTED_DEG, Knot, KnotFit};
 
