@@ -103,11 +103,9 @@ fn import_tiny_model() {
 
 #[test]
 fn import_reproduces_the_committed_description() {
-    let osim = repo().join("../shared/reference/laas_wholebody_model/wholebody_generic.osim");
-    if !osim.is_file() {
-        eprintln!("*** skipped: {} absent ***", osim.display());
+    let Some(osim) = shared_path("reference/laas_wholebody_model/wholebody_generic.osim") else {
         return;
-    }
+    };
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("wholebody.toml");
     let o = gait(

@@ -15,20 +15,7 @@ fn dir_names(dir: &Path) -> Vec<String> {
 }
 
 fn shared_reference() -> Option<PathBuf> {
-    let base = match std::env::var_os("GAITOPT_SHARED") {
-        Some(p) => PathBuf::from(p),
-        None => repo().join("../shared"),
-    };
-    let r = base.join("reference");
-    if r.is_dir() {
-        Some(r)
-    } else {
-        eprintln!(
-            "\n*** SKIPPED: shared reference data not found at {} (set GAITOPT_SHARED) ***\n",
-            r.display()
-        );
-        None
-    }
+    common::shared_path("reference")
 }
 
 #[test]

@@ -57,19 +57,7 @@ const FIGURES: [(&str, u32, u32); 7] = [
 ];
 
 fn shared() -> Option<PathBuf> {
-    let base = std::env::var_os("GAITOPT_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| repo().join("../shared"));
-    let mot = base.join("reference/laas_OLI_walk/OLI_F_3.mot");
-    if mot.is_file() {
-        Some(mot)
-    } else {
-        eprintln!(
-            "\n*** SKIPPED: {} not found (set GAITOPT_SHARED) ***\n",
-            mot.display()
-        );
-        None
-    }
+    common::shared_path("reference/laas_OLI_walk/OLI_F_3.mot")
 }
 
 /// Linear interpolation of the motion's row at time `t` (column 0 is time).

@@ -190,7 +190,7 @@ fn accelerations_agree_away_from_contacts_and_limits() {
 }
 
 #[test]
-fn mj_step_is_fast_and_standing_start_is_clean() {
+fn standing_start_is_clean() {
     let model = s01();
     let export = to_mjcf(&model, &MujocoConfig::default()).unwrap();
     let (mj, _, _) = load_export(&export.xml).unwrap();
@@ -200,9 +200,8 @@ fn mj_step_is_fast_and_standing_start_is_clean() {
     // Stands on its foot spheres (uncontrolled, it collapses later).
     assert!(t.mean_contacts >= 2.0, "{t:?}");
     assert_eq!(t.timestep, MujocoConfig::default().timestep);
-    // Generous bound for a loaded CI machine in the unoptimized profile; the figure is reported by `gait mjcf
-    // --verify` in release.
-    assert!(t.us_per_step < 2000.0, "{t:?}");
+    // Speed is not asserted here: `gait bench replay` and `gait mjcf --verify` report the step cost.
+    assert!(t.us_per_step.is_finite() && t.us_per_step > 0.0, "{t:?}");
 }
 
 #[test]

@@ -7,6 +7,9 @@
 
 use std::path::PathBuf;
 
+#[path = "common/shared.rs"]
+mod shared;
+
 use gait_optimizer::analysis::reference::{
     ANGLES_CSV, CYCLES_CSV, PAPER_CREDIT, parse_cycle_table, parse_normalized_angles,
     read_cycle_table, read_normalized_angles,
@@ -21,19 +24,9 @@ fn repo() -> PathBuf {
 }
 
 fn shared() -> Option<PathBuf> {
-    let base = match std::env::var_os("GAITOPT_SHARED") {
-        Some(p) => PathBuf::from(p),
-        None => repo().join("../shared"),
-    };
-    if base.join(ANGLES_CSV).is_file() && base.join(CYCLES_CSV).is_file() {
-        Some(base)
-    } else {
-        eprintln!(
-            "\n*** SKIPPED: reference CSVs not found under {} (set GAITOPT_SHARED) ***\n",
-            base.display()
-        );
-        None
-    }
+    shared::shared_path(ANGLES_CSV)?;
+    shared::shared_path(CYCLES_CSV)?;
+    Some(shared::shared_dir())
 }
 
 fn committed() -> GaitReference {

@@ -3,6 +3,9 @@
 
 use std::path::PathBuf;
 
+#[path = "common/shared.rs"]
+mod shared;
+
 use gait_optimizer::model::osim::{OsimError, import_osim_str};
 use gait_optimizer::model::{DescriptionError, ModelDescription};
 
@@ -411,18 +414,11 @@ fn committed_description_is_the_generic_model() {
     assert_eq!(lh.coordinates[0].name, "wrist_dev_r");
     assert_eq!(lh.coordinates[0].axis, [1.0, 0.0, 0.0]);
 
-    let osim = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../shared/reference/laas_wholebody_model/wholebody_generic.osim");
-    if osim.is_file() {
+    if let Some(osim) = shared::shared_path("reference/laas_wholebody_model/wholebody_generic.osim") {
         let fresh = gait_optimizer::model::osim::import_osim_file(&osim).unwrap();
         assert_eq!(
             fresh, d,
             "models/wholebody.toml is stale: re-run `gait model import`"
-        );
-    } else {
-        eprintln!(
-            "*** skipped the re-import comparison: {} absent ***",
-            osim.display()
         );
     }
 }

@@ -5,6 +5,11 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+/// The one helper that finds `../shared` (shared with the optimizer's tests).
+#[path = "../../optimizer/tests/common/shared.rs"]
+pub mod shared;
+pub use shared::shared_path;
+
 /// Runs `gait` with `args` in `cwd`.
 pub fn gait(args: &[&str], cwd: &Path) -> Output {
     Command::new(env!("CARGO_BIN_EXE_gait"))

@@ -140,21 +140,11 @@ pub fn rel_err(a: &[f64], b: &[f64]) -> f64 {
         / scale
 }
 
-/// `../shared/reference` (overridable by `GAITOPT_SHARED`), or None with a loud note when it is absent: the
-/// reference data sit beside the project in CI and on the developers' machines, never inside it.
+pub mod shared;
+
+/// `../shared/reference` (overridable by `GAITOPT_SHARED`), or None with a loud note when it is absent (a
+/// failure under `GAITOPT_REQUIRE_SHARED=1`, see [`shared::shared_path`]): the reference data sit beside the
+/// project in CI and on the developers' machines, never inside it.
 pub fn shared_reference() -> Option<PathBuf> {
-    let base = match std::env::var_os("GAITOPT_SHARED") {
-        Some(p) => PathBuf::from(p),
-        None => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared"),
-    };
-    let r = base.join("reference");
-    if r.is_dir() {
-        Some(r)
-    } else {
-        eprintln!(
-            "\n*** SKIPPED: shared reference data not found at {} (set GAITOPT_SHARED) ***\n",
-            r.display()
-        );
-        None
-    }
+    shared::shared_path("reference")
 }
