@@ -4,12 +4,17 @@
 //! truncations, byte flips, numbers replaced by huge, tiny or non-finite ones, and hostile names. The property is
 //! only "returns" (`Ok` or `Err`): a panic fails the test with the offending input, which proptest shrinks.
 //! Each test also checks that the untouched file reads, so a reader that rejects everything cannot pass.
+//! Readers: URDF, subject, gait pattern, `[problem]` tables and presets, `trajectory.csv`, `gains.bin`,
+//! `problem.json`, output-set manifests (`outputs.json`); the settings files of the replay (models/mujoco.toml,
+//! models/validation.toml) in `validate/tests/proptest_settings.rs`.
 
 use gait_optimizer::algorithms::contact::ContactKind;
 use gait_optimizer::gait::pattern::GaitPattern;
 use gait_optimizer::gait::trajectory::{Gains, Trajectory};
 use gait_optimizer::model::{ModelDescription, Subject, subject_model};
+use gait_optimizer::gait::problem::{PRESETS, ProblemConfig};
 use gait_optimizer::multibody::Model;
+use gait_optimizer::outputs::{Manifest, ProblemFile, from_json_str};
 use nalgebra::{DMatrix, DVector, Vector3};
 use proptest::prelude::*;
 use std::path::PathBuf;
@@ -84,150 +89,9 @@ fn gains_bytes() -> &'static [u8] {
     })
 }
 
-/// Replacements for a number of the file: values a reader must survive.
-const HOSTILE_NUMBERS: &[&str] = &[
-    "1e309",
-    "-1e309",
-    "NaN",
-    "inf",
-    "-inf",
-    "1e-400",
-    "-0",
-    "18446744073709551616",
-    "-9223372036854775809",
-    "4294967296",
-    "1.7976931348623157e308",
-    "0x10",
-    "",
-];
-
-/// Replacements for a name (a quoted string or an XML name attribute).
-const HOSTILE_NAMES: &[&str] = &[
-    "",
-    " ",
-    "../../etc/passwd",
-    "a\u{0}b",
-    "\u{202e}evil",
-    "名前",
-    "\\",
-    "\"",
-    "<",
-    "&amp;",
-    "x,y",
-];
-
-/// One way of damaging a text.
-#[derive(Clone, Debug)]
-enum Damage {
-    /// Keep the first fraction of the bytes.
-    Truncate(f64),
-    /// Set the byte at a fraction of the length.
-    Flip(f64, u8),
-    /// Replace the k-th number-like token.
-    Number(usize, usize),
-    /// Replace the k-th quoted string (or the text between a `name="` and its `"`).
-    Name(usize, usize),
-    /// Repeat a slice of the text (a duplicated table, element or row).
-    Repeat(f64, f64),
-}
-
-fn damage() -> impl Strategy<Value = Damage> {
-    prop_oneof![
-        (0.0..1.0f64).prop_map(Damage::Truncate),
-        (0.0..1.0f64, any::<u8>()).prop_map(|(f, b)| Damage::Flip(f, b)),
-        (0..400usize, 0..HOSTILE_NUMBERS.len()).prop_map(|(k, h)| Damage::Number(k, h)),
-        (0..200usize, 0..HOSTILE_NAMES.len()).prop_map(|(k, h)| Damage::Name(k, h)),
-        (0.0..1.0f64, 0.0..0.2f64).prop_map(|(a, l)| Damage::Repeat(a, l)),
-    ]
-}
-
-/// Spans of number-like tokens (digits with sign, point and exponent).
-fn number_spans(s: &[u8]) -> Vec<(usize, usize)> {
-    let mut out = vec![];
-    let mut i = 0;
-    while i < s.len() {
-        if s[i].is_ascii_digit() {
-            let mut a = i;
-            if a > 0 && (s[a - 1] == b'-' || s[a - 1] == b'.') {
-                a -= 1;
-            }
-            let mut b = i;
-            while b < s.len() && (s[b].is_ascii_digit() || b".eE-+".contains(&s[b])) {
-                b += 1;
-            }
-            out.push((a, b));
-            i = b;
-        } else {
-            i += 1;
-        }
-    }
-    out
-}
-
-/// Spans between pairs of double quotes.
-fn quoted_spans(s: &[u8]) -> Vec<(usize, usize)> {
-    let q: Vec<usize> = (0..s.len()).filter(|&i| s[i] == b'"').collect();
-    q.chunks_exact(2).map(|p| (p[0] + 1, p[1])).collect()
-}
-
-fn splice(s: &[u8], (a, b): (usize, usize), with: &str) -> Vec<u8> {
-    let mut out = s[..a].to_vec();
-    out.extend_from_slice(with.as_bytes());
-    out.extend_from_slice(&s[b..]);
-    out
-}
-
-fn apply(s: &[u8], d: &Damage) -> Vec<u8> {
-    let at = |f: f64| ((s.len() as f64 * f) as usize).min(s.len().saturating_sub(1));
-    match *d {
-        Damage::Truncate(f) => s[..at(f)].to_vec(),
-        Damage::Flip(f, b) => {
-            let mut out = s.to_vec();
-            if !out.is_empty() {
-                out[at(f)] = b;
-            }
-            out
-        }
-        Damage::Number(k, h) => {
-            let spans = number_spans(s);
-            match spans.get(k % spans.len().max(1)) {
-                Some(&span) => splice(s, span, HOSTILE_NUMBERS[h]),
-                None => s.to_vec(),
-            }
-        }
-        Damage::Name(k, h) => {
-            let spans = quoted_spans(s);
-            match spans.get(k % spans.len().max(1)) {
-                Some(&span) => splice(s, span, HOSTILE_NAMES[h]),
-                None => s.to_vec(),
-            }
-        }
-        Damage::Repeat(a, l) => {
-            let (a, b) = (at(a), at((a + l).min(1.0)));
-            let mut out = s[..b].to_vec();
-            out.extend_from_slice(&s[a..]);
-            out
-        }
-    }
-}
-
-/// The damaged text as the readers get it (they take `&str`: invalid UTF-8 is replaced, as a caller's
-/// `from_utf8_lossy` would, or refused earlier by `read_to_string`).
-fn damaged_text(s: &str, ds: &[Damage]) -> String {
-    let mut b = s.as_bytes().to_vec();
-    for d in ds {
-        b = apply(&b, d);
-    }
-    String::from_utf8_lossy(&b).into_owned()
-}
-
-fn config() -> ProptestConfig {
-    ProptestConfig {
-        cases: 96,
-        failure_persistence: None,
-        ..ProptestConfig::default()
-    }
-}
+#[path = "common/damage.rs"]
+mod damage;
+use damage::{config, damage, damaged_text};
 
 #[test]
 fn the_untouched_files_read() {
@@ -293,6 +157,105 @@ proptest! {
         b.truncate(b.len().saturating_sub(cut % 8 * (cut / 8 % 2)));
         if let Ok(g) = Gains::from_bytes(&b, "gains.bin") {
             prop_assert_eq!(g.to_bytes(), b);
+        }
+    }
+}
+
+/// A gait file's `[problem]` table (the layer over a preset), with a field of every kind.
+const PROBLEM_TABLE: &str = "dt_max = 0.01\nth_stop = 1e-6\nmu = 0.7\nclearance = 0.02\ncone_facets = 8\n\
+    velocity_limit = 20.0\nbaumgarte = [0.0, 50.0]\nsole_half_width = [0.03, 0.045]\nmax_iter = 500\n\
+    com_from_posture = \"height\"\n[weights]\ncom = 17e3\ntorque = 0.01\n\
+    [joint_range_deg]\nknee_angle_r = [-180.0, 0.0]\n";
+
+/// A `problem.json` as the report reads it (`knot_fit`, `model_sha256`).
+const PROBLEM_JSON: &str = r#"{"format": 1, "model": "model.urdf", "model_sha256": "00ff", "knot_fit": [
+  {"phase": 5, "phase_name": "right_swinging_heel", "knot": "end", "base_translation_m": 0.009,
+   "base_rotation_deg": 0.9, "joints": [{"joint": "subtalar_angle_l", "pattern_deg": -12.7, "fitted_deg": -1.7}]}]}"#;
+
+/// Every number of a serialized value is finite.
+fn all_finite(v: &serde_json::Value) -> bool {
+    match v {
+        serde_json::Value::Number(n) => n.as_f64().is_some_and(f64::is_finite),
+        serde_json::Value::Array(a) => a.iter().all(all_finite),
+        serde_json::Value::Object(o) => o.values().all(all_finite),
+        _ => true,
+    }
+}
+
+fn manifest_text() -> &'static str {
+    static T: OnceLock<String> = OnceLock::new();
+    T.get_or_init(|| {
+        Manifest::of(
+            "gait optimize",
+            &[
+                ("trajectory.csv".to_string(), trajectory_text().as_bytes().to_vec()),
+                ("gains.bin".to_string(), gains_bytes().to_vec()),
+            ],
+        )
+        .to_json()
+    })
+}
+
+#[test]
+fn the_untouched_settings_and_json_files_read() {
+    let base = ProblemConfig::builtin("physical").unwrap();
+    let t: toml::Table = toml::from_str(PROBLEM_TABLE).unwrap();
+    base.overlaid(&t, "g.toml").expect("problem table");
+    for (name, text) in PRESETS {
+        ProblemConfig::from_preset_text(text, name).expect("preset");
+    }
+    from_json_str::<ProblemFile>(PROBLEM_JSON, "problem.json").expect("problem.json");
+    from_json_str::<Manifest>(manifest_text(), "outputs.json").expect("outputs.json");
+}
+
+proptest! {
+    #![proptest_config(config())]
+
+    #[test]
+    fn problem_table_reader_never_panics_and_accepts_only_finite_settings(
+        ds in prop::collection::vec(damage(), 1..4),
+    ) {
+        let text = damaged_text(PROBLEM_TABLE, &ds);
+        if let Ok(table) = toml::from_str::<toml::Table>(&text) {
+            let base = ProblemConfig::builtin("physical").unwrap();
+            if let Ok(c) = base.overlaid(&table, "g.toml") {
+                prop_assert!(c.check("g.toml").is_ok());
+                prop_assert!(all_finite(&serde_json::to_value(&c).unwrap()), "{c:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn preset_reader_never_panics_and_accepts_only_finite_settings(
+        ds in prop::collection::vec(damage(), 1..4),
+        which in 0..PRESETS.len(),
+    ) {
+        let text = damaged_text(PRESETS[which].1, &ds);
+        if let Ok(c) = ProblemConfig::from_preset_text(&text, "preset.toml") {
+            prop_assert!(all_finite(&serde_json::to_value(&c).unwrap()), "{c:?}");
+            prop_assert!(gait_optimizer::outputs::check_plain_name(&c.preset, "p", "preset").is_ok());
+        }
+    }
+
+    #[test]
+    fn problem_json_reader_never_panics(ds in prop::collection::vec(damage(), 1..4)) {
+        let text = damaged_text(PROBLEM_JSON, &ds);
+        let _ = from_json_str::<ProblemFile>(&text, "problem.json");
+    }
+
+    #[test]
+    fn manifest_reader_never_panics_and_accepts_only_plain_names(
+        ds in prop::collection::vec(damage(), 1..4),
+    ) {
+        let text = damaged_text(manifest_text(), &ds);
+        if let Ok(m) = from_json_str::<Manifest>(&text, "outputs.json") {
+            // What it reads, the set check then refuses or accepts without a panic, and never outside the
+            // directory.
+            let dir = tempfile::tempdir().unwrap();
+            std::fs::write(dir.path().join("outputs.json"), m.to_json()).unwrap();
+            if Manifest::check_dir(dir.path(), "outputs.json").is_ok() {
+                prop_assert!(m.files.is_empty(), "{m:?}");
+            }
         }
     }
 }
