@@ -216,3 +216,68 @@ fn bad_presets_and_problem_tables_are_refused_naming_file_and_field() {
     );
     assert!(!out.exists(), "no output after a refused input");
 }
+
+/// `summary.json` without its timings (wall-clock figures).
+fn summary_without_timings(dir: &Path) -> serde_json::Value {
+    let mut s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+    s.as_object_mut().unwrap().remove("timings");
+    s
+}
+
+/// A multi-subject run (the code path of `--all`: subjects in parallel, outputs in OUT/<id>) gives the same
+/// bytes as the single-subject runs, summary.json's timings (and so outputs.json's hash of it) aside. Two
+/// subjects and two iterations keep it cheap.
+#[test]
+fn a_multi_subject_run_equals_the_single_subject_runs_byte_for_byte() {
+    let tmp = tempfile::tempdir().unwrap();
+    let all = tmp.path().join("all");
+    let o = gait(
+        &[
+            "optimize",
+            "--subject",
+            "models/subjects/s01.toml",
+            "models/subjects/s02.toml",
+            "--max-iter",
+            "2",
+            "-q",
+            "--out",
+            all.to_str().unwrap(),
+        ],
+        &repo(),
+    );
+    assert_eq!(o.status.code(), Some(3), "{}", common::stderr(&o));
+    for id in ["s01", "s02"] {
+        let one = tmp.path().join(id);
+        let o = gait(
+            &[
+                "optimize",
+                "--subject",
+                &format!("models/subjects/{id}.toml"),
+                "--max-iter",
+                "2",
+                "-q",
+                "--out",
+                one.to_str().unwrap(),
+            ],
+            &repo(),
+        );
+        assert_eq!(o.status.code(), Some(3), "{}", common::stderr(&o));
+        let m = gait_optimizer::outputs::check_plan_set(&one).unwrap();
+        assert_eq!(m.files.len(), 11);
+        for f in m.files.keys() {
+            if f == "summary.json" {
+                assert_eq!(
+                    summary_without_timings(&one),
+                    summary_without_timings(&all.join(id)),
+                    "{id}: summary.json"
+                );
+            } else {
+                assert!(
+                    std::fs::read(one.join(f)).unwrap() == std::fs::read(all.join(id).join(f)).unwrap(),
+                    "{id}: {f} differs between the multi-subject and the single-subject run"
+                );
+            }
+        }
+    }
+}

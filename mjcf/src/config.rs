@@ -345,12 +345,13 @@ mod tests {
     use super::*;
 
     #[test]
-    fn built_in_file_is_valid_and_is_the_file() {
+    fn built_in_file_is_valid_and_holds_the_documented_values() {
+        // The built-in text is the file itself (`include_str!`): assert its values, not the copy.
         let cfg = MujocoConfig::default();
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/mujoco.toml");
-        assert_eq!(MujocoConfig::load(&path).unwrap(), cfg);
         assert_eq!(cfg.integrator, Integrator::Euler);
-        assert!(cfg.timestep > 0.0);
+        assert_eq!(cfg.timestep, 0.002);
+        assert_eq!(cfg.contact.solref, [0.005, 1.0]);
+        assert!(cfg.contact.solref[0] >= 2.0 * cfg.timestep);
         // Width at the heel and toe points of both feet.
         let hw: Vec<&str> = cfg.contact.half_width.keys().map(String::as_str).collect();
         assert_eq!(hw, ["heel_l", "heel_r", "toe_l", "toe_r"]);

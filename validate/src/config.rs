@@ -314,11 +314,27 @@ impl ValidationConfig {
 mod tests {
     use super::*;
 
+    /// The built-in settings hold the values the verdict and the docs rely on (the built-in text is the file
+    /// itself, by `include_str!`; comparing the two would test nothing).
     #[test]
-    fn built_in_config_is_the_file_and_valid() {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/validation.toml");
-        let from_file = ValidationConfig::load(&path).unwrap();
-        assert_eq!(from_file, ValidationConfig::default());
+    fn built_in_config_holds_the_documented_values() {
+        let c = ValidationConfig::default();
+        assert_eq!(
+            [
+                c.verdict.com_rms_cm,
+                c.verdict.swing_foot_rms_cm,
+                c.verdict.landing_cm,
+                c.verdict.stance_slip_cm
+            ],
+            [1.0, 2.0, 2.0, 2.0]
+        );
+        assert!(c.verdict.require_plan_check);
+        assert_eq!(c.attribution.stiff_time_constant, 0.004);
+        assert_eq!(c.attribution.rigid_baumgarte, [100.0, 20.0]);
+        assert_eq!(c.plan_check.mu, 0.8);
+        assert_eq!(c.fall.pelvis_height_fraction, 0.7);
+        assert_eq!(c.metrics.com_drift_limit_cm, 5.0);
+        assert_eq!((c.pd.frequency_hz, c.pd.damping_ratio), (4.0, 1.0));
     }
 
     #[test]

@@ -946,6 +946,30 @@ mod tests {
         assert_eq!(residual_cutoff(&noisy(3.0, 0.02)[..10], 200.0), None);
     }
 
+    /// The gain of the two-pass Butterworth at a frequency: a steady sinusoid's amplitude in the middle of a
+    /// long series against the analytic `|H(f)|² = 1 / (1 + r⁴)`, `r = tan(π f / rate) / tan(π f_c / rate)`
+    /// (½ at the cut-off): any other low-pass filter fails this.
+    #[test]
+    fn lowpass_gain_is_the_squared_butterworth_response_half_at_the_cut_off() {
+        let (rate, fc) = (200.0, 6.0);
+        for f in [fc, 0.5 * fc, 2.0 * fc, 1.5 * fc] {
+            let x: Vec<f64> = (0..8000)
+                .map(|i| (2.0 * std::f64::consts::PI * f * i as f64 / rate).sin())
+                .collect();
+            let y = lowpass_zero_phase(&x, fc, rate);
+            // Least-squares amplitude of the sinusoid over the middle (zero phase: y = g x).
+            let (num, den) = (2000..6000).fold((0.0, 0.0), |(n, d), i| (n + x[i] * y[i], d + x[i] * x[i]));
+            let gain = num / den;
+            let pi = std::f64::consts::PI;
+            let r = (pi * f / rate).tan() / (pi * fc / rate).tan();
+            let expected = 1.0 / (1.0 + r.powi(4));
+            assert!((gain - expected).abs() < 1e-4, "{f} Hz: gain {gain}, expected {expected}");
+            if f == fc {
+                assert!((gain - 0.5).abs() < 1e-4, "{gain}");
+            }
+        }
+    }
+
     #[test]
     fn lowpass_attenuates_high_frequency() {
         let x: Vec<f64> = (0..400)
