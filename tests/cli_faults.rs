@@ -125,13 +125,14 @@ fn a_guess_with_swapped_columns_or_a_nan_torque_is_refused_before_solving_naming
     let tmp = tempfile::tempdir().unwrap();
     let text = std::fs::read_to_string(base.join("trajectory.csv")).unwrap();
     let mut lines: Vec<String> = text.lines().map(String::from).collect();
-    // Swap the names of two joint columns in the header (their values stay where they are).
+    // Swap the names of two joints in the header, in q, v and tau alike (the values stay where they are): a
+    // consistent header the trajectory reader accepts.
     let mut header: Vec<String> = lines[0].split(',').map(String::from).collect();
-    let (a, b) = (
-        header.iter().position(|h| h == "hip_flexion_r").unwrap(),
-        header.iter().position(|h| h == "hip_adduction_r").unwrap(),
-    );
-    header.swap(a, b);
+    for prefix in ["", "v_", "tau_"] {
+        let at = |n: &str| header.iter().position(|h| *h == format!("{prefix}{n}")).unwrap();
+        let (a, b) = (at("hip_flexion_r"), at("hip_adduction_r"));
+        header.swap(a, b);
+    }
     let swapped = tmp.path().join("swapped");
     std::fs::create_dir_all(&swapped).unwrap();
     let mut l2 = lines.clone();

@@ -25,7 +25,9 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
             dir.display()
         );
     }
-    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    // A killed earlier run's temporary of this file goes (only when its process is gone).
+    remove_stale_temporaries(&dir, &[name.as_str()]);
+    let tmp = temporary(&dir, &name, std::process::id());
     let result = (|| -> Result<()> {
         let mut f = std::fs::File::create(&tmp)
             .with_context(|| format!("{}: cannot create temporary file", tmp.display()))?;
@@ -215,7 +217,15 @@ impl OutputSet {
             }
             return Err(e);
         }
-        let _lock = DirLock::acquire(dir)?;
+        let _lock = match DirLock::acquire(dir) {
+            Ok(l) => l,
+            Err(e) => {
+                for t in &written {
+                    let _ = std::fs::remove_file(t);
+                }
+                return Err(e);
+            }
+        };
         let manifest = dir.join(self.manifest);
         match std::fs::remove_file(&manifest) {
             Ok(()) => {}
@@ -247,5 +257,78 @@ impl OutputSet {
         }
         fault_point(self.manifest);
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use gait_optimizer::outputs::Manifest;
+
+    /// The id of a process that has ended.
+    fn dead_pid() -> u32 {
+        let mut c = std::process::Command::new("true").spawn().unwrap();
+        let pid = c.id();
+        c.wait().unwrap();
+        pid
+    }
+
+    #[test]
+    fn a_set_is_committed_whole_and_a_later_run_removes_only_dead_runs_temporaries() {
+        let tmp = tempfile::tempdir().unwrap();
+        let d = tmp.path().join("out");
+        std::fs::create_dir_all(d.join("figures")).unwrap();
+        let dead = dead_pid();
+        assert!(!pid_alive(dead) && pid_alive(1) && pid_alive(std::process::id()));
+        for (name, pid) in [("a.csv", dead), ("a.csv", 1), ("other.csv", dead)] {
+            std::fs::write(d.join(format!(".{name}.tmp-{pid}")), "x").unwrap();
+        }
+        std::fs::write(d.join(format!("figures/.f.png.tmp-{dead}")), "x").unwrap();
+        let mut set = OutputSet::new(&d, "outputs.json", "test");
+        set.add("a.csv", b"1,2\n".to_vec());
+        set.add("figures/f.png", b"png".to_vec());
+        set.commit().unwrap();
+        let m = Manifest::check_dir(&d, "outputs.json").unwrap();
+        assert_eq!(m.files.keys().collect::<Vec<_>>(), ["a.csv", "figures/f.png"]);
+        assert_eq!(std::fs::read(d.join("figures/f.png")).unwrap(), b"png");
+        let mut left: Vec<String> = std::fs::read_dir(&d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.starts_with('.'))
+            .collect();
+        left.sort();
+        // A live process's temporary and another kind's stay.
+        let mut expected = vec![".a.csv.tmp-1".to_string(), format!(".other.csv.tmp-{dead}")];
+        expected.sort();
+        assert_eq!(left, expected);
+        assert!(!d.join(format!("figures/.f.png.tmp-{dead}")).exists());
+    }
+
+    #[test]
+    fn a_set_that_cannot_be_written_leaves_the_previous_one_whole_and_no_temporaries() {
+        let tmp = tempfile::tempdir().unwrap();
+        let d = tmp.path().join("out");
+        let mut set = OutputSet::new(&d, "outputs.json", "test");
+        set.add("a.csv", b"old".to_vec());
+        set.commit().unwrap();
+        let before = std::fs::read(d.join("outputs.json")).unwrap();
+        // The second file's temporary cannot be created (a directory is in its place), as with a full disk.
+        let pid = std::process::id();
+        std::fs::create_dir_all(d.join(format!(".b.csv.tmp-{pid}"))).unwrap();
+        let mut set = OutputSet::new(&d, "outputs.json", "test");
+        set.add("a.csv", b"new".to_vec());
+        set.add("b.csv", b"new".to_vec());
+        let e = set.commit().unwrap_err();
+        assert!(format!("{e:#}").contains(".b.csv.tmp-"), "{e:#}");
+        assert_eq!(std::fs::read(d.join("outputs.json")).unwrap(), before);
+        assert_eq!(std::fs::read(d.join("a.csv")).unwrap(), b"old");
+        assert!(!d.join(format!(".a.csv.tmp-{pid}")).exists());
+        Manifest::check_dir(&d, "outputs.json").unwrap();
+        // Under a regular file: the cause, and nothing written.
+        std::fs::write(tmp.path().join("file"), "x").unwrap();
+        let mut set = OutputSet::new(&tmp.path().join("file/out"), "outputs.json", "test");
+        set.add("a.csv", b"x".to_vec());
+        let e = format!("{:#}", set.commit().unwrap_err());
+        assert!(e.contains("file/out") && e.contains("cannot create"), "{e}");
     }
 }
