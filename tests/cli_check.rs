@@ -447,3 +447,37 @@ fn bad_inputs_exit_2_naming_the_file_and_the_field() {
     assert_eq!(code(&o), Some(NOT_CONVERGED), "{}", both(&o));
     assert!(scratch().join("one-iteration/summary.json").exists());
 }
+
+/// A replay that must fail: the s01 plan with its torques scaled to half (the gains unchanged) is not feasible
+/// (exit 4), so a fall detector or verdict that never fires cannot pass the guard.
+#[test]
+fn a_plan_with_its_torques_halved_is_not_feasible() {
+    let out = plan_copy("weak");
+    let path = out.join("trajectory.csv");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut t = gait_optimizer::gait::trajectory::Trajectory::from_csv_str(&text, "trajectory.csv").unwrap();
+    for tau in &mut t.tau {
+        *tau *= 0.5;
+    }
+    std::fs::write(&path, t.to_csv_string().unwrap()).unwrap();
+    common::seal(
+        &out,
+        gait_optimizer::outputs::OPTIMIZE_MANIFEST,
+        &[
+            "model.urdf",
+            "trajectory.csv",
+            "gains.bin",
+            "summary.json",
+            "problem.json",
+        ],
+    );
+    let o = run(&["validate", s(&out)]);
+    assert_eq!(code(&o), Some(NOT_FEASIBLE), "{}", both(&o));
+    let f = read_json(&out.join("feasibility.json"));
+    assert_eq!(f["verdict"], "not_feasible");
+    assert!(!f["verdict_reasons"].as_array().unwrap().is_empty(), "{f}");
+    eprintln!(
+        "halved torques: closed loop fell {} CoM RMS {} cm; open loop fell {}",
+        f["modes"]["closed_loop"]["fell"], f["modes"]["closed_loop"]["com_rms_cm"], f["modes"]["open_loop"]["fell"]
+    );
+}
