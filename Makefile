@@ -75,3 +75,5 @@ pydeps:
 	@[ -x $(VENV)/bin/python ] || python3 -m venv $(VENV)
 	@$(VENV)/bin/python -c "import opensim, numpy" 2>/dev/null || \
 	  $(VENV)/bin/pip install -q $(PY_PKGS)
+	@# Pinocchio (PyPI `pin`, ~10 s) for optimizer/tests/model_urdf.rs::pinocchio_agrees_when_available.
+	@$(VENV)/bin/python -c "import pinocchio" 2>/dev/null || $(VENV)/bin/pip install -q pin

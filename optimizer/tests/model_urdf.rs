@@ -293,16 +293,28 @@ fn configuration_from_a_mot_row() {
     );
 }
 
-/// Pinocchio (if installed for python3) builds the same model: nq, nv, mass and CoM in a random pose.
+/// The repository's Python (`.venv`, where `make deps` installs OpenSim and Pinocchio), else `python3`.
+fn python() -> PathBuf {
+    let venv = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python");
+    if venv.is_file() { venv } else { PathBuf::from("python3") }
+}
+
+/// Pinocchio (installed by `make deps` into .venv) builds the same model: nq, nv, mass and CoM in a random pose.
+/// Skipped loudly without it; a failure under `GAITOPT_REQUIRE_OPENSIM=1` (CI, where `make deps` ran).
 #[test]
 fn pinocchio_agrees_when_available() {
-    let ok = std::process::Command::new("python3")
+    let ok = std::process::Command::new(python())
         .args(["-c", "import pinocchio"])
         .output()
         .map(|o| o.status.success())
         .unwrap_or(false);
     if !ok {
-        eprintln!("*** skipped: python3 with pinocchio not available ***");
+        assert!(
+            std::env::var_os("GAITOPT_REQUIRE_OPENSIM").is_none_or(|v| v != "1"),
+            "pinocchio_agrees_when_available: {} cannot import pinocchio (make deps installs it)",
+            python().display()
+        );
+        eprintln!("\n*** SKIPPED pinocchio_agrees_when_available: no pinocchio for {} ***\n", python().display());
         return;
     }
     let d = generic();
@@ -324,7 +336,7 @@ fn pinocchio_agrees_when_available() {
         path.display().to_string(),
         qs.join(", ")
     );
-    let out = std::process::Command::new("python3")
+    let out = std::process::Command::new(python())
         .args(["-c", &script])
         .output()
         .unwrap();
