@@ -146,7 +146,7 @@ pub fn run(args: OptimizeArgs) -> Result<()> {
                 dir.join(&subject.id).join("trajectory.csv")
             };
             let (xs, us) = initial_guess(&file, &gp)
-                .with_context(|| format!("{}: refused as the initial guess", file.display()))?;
+                .context("refused as the initial guess")?;
             gp.guess_xs = xs;
             gp.guess_us = us;
         }
