@@ -8,6 +8,7 @@ use std::process::{Command, Output};
 /// The one helper that finds `../shared` (shared with the optimizer's tests).
 #[path = "../../optimizer/tests/common/shared.rs"]
 pub mod shared;
+#[allow(unused_imports)]
 pub use shared::shared_path;
 
 /// Runs `gait` with `args` in `cwd`.
