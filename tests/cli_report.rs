@@ -466,9 +466,44 @@ fn report_of_nine_synthetic_subjects() {
         .iter()
         .find(|r| r["joint"] == "knee_angle" && r["side"] == "r")
         .unwrap();
+    // The report's statistics against SciPy (tools/scipy_reference.py, `report_table_i`: this very sample).
+    let scipy: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(repo().join("optimizer/tests/data/scipy_stats.json")).unwrap(),
+    )
+    .unwrap();
+    let golden = &scipy["report_table_i"];
+    assert_eq!(
+        knee_r["rom_per_subject"], golden["sample"],
+        "the synthetic sample changed: update REPORT_KNEE_R in tools/scipy_reference.py and rerun it"
+    );
+    for g in golden["comparisons"].as_array().unwrap() {
+        let against = g["against"].as_str().unwrap();
+        let (t, tost) = if against == "paper" {
+            (&knee_r["vs_paper"]["t_test"], &knee_r["vs_paper"]["tost"])
+        } else {
+            let d = knee_r["vs_datasets"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|d| d["dataset"] == against)
+                .unwrap_or_else(|| panic!("no comparison with {against}"));
+            assert_eq!(d["test"], g["test"], "{against}");
+            (&d["t_test"], &d["tost"])
+        };
+        for (ours, theirs, what) in [
+            (&t["t"], &g["t"], "t"),
+            (&t["p"], &g["p"], "p"),
+            (&t["df"], &g["df"], "df"),
+            (&tost["p"], &g["tost_p"], "TOST p"),
+            (&tost["p_lower"], &g["tost_p_lower"], "TOST p_lower"),
+            (&tost["p_upper"], &g["tost_p_upper"], "TOST p_upper"),
+        ] {
+            let (a, b) = (ours.as_f64().unwrap(), theirs.as_f64().unwrap());
+            assert!((a - b).abs() < 1e-10, "{against} {what}: report {a}, SciPy {b}");
+        }
+    }
     let rom = knee_r["simulated"]["mean"].as_f64().unwrap();
     assert!((rom - 61.7).abs() < 6.0, "right knee ROM {rom} vs OLI 61.7");
-    assert!(knee_r["vs_paper"]["t_test"]["p"].as_f64().is_some());
     assert!(knee_r["normality"]["p"].as_f64().is_some());
     let datasets: Vec<&str> = knee_r["vs_datasets"]
         .as_array()

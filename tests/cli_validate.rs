@@ -175,17 +175,20 @@ fn closed_loop_holds_the_standing_subject_and_open_loop_drifts_more() {
     }
     let mid = &rows[rows.len() / 2];
     assert!(mid[9] > 0.1 * mid[7] && mid[10] > 0.1 * mid[7], "{mid:?}");
-    // Nothing else left behind.
+    // Nothing else left behind: the plan's set, the replay's set and their manifests.
     assert_eq!(
         names(dir.path()),
         [
             "feasibility.json",
             "gains.bin",
             "model.urdf",
+            "outputs.json",
             "replay_closed_loop.csv",
-            "trajectory.csv"
+            "trajectory.csv",
+            "validate.outputs.json"
         ]
     );
+    gait_optimizer::outputs::check_validation_set(dir.path()).unwrap();
 }
 
 #[test]
@@ -373,7 +376,7 @@ fn bench_replay_reports_the_step_cost_of_the_closed_loop() {
     // Writes nothing into the directory.
     assert_eq!(
         names(dir.path()),
-        ["gains.bin", "model.urdf", "trajectory.csv"]
+        ["gains.bin", "model.urdf", "outputs.json", "trajectory.csv"]
     );
     let o = gait(&["bench", "replay", "no/such/dir"], &repo());
     assert_clean_failure(&o, &["no/such/dir"]);

@@ -23,6 +23,9 @@ JSON layout (every number a float, written with repr so that it round-trips exac
       checks each one-sided p against scipy's own one-sided t-tests of shifted data (alternative='greater'/'less').
   pearson: [{x, y, r, rmse}]                         scipy.stats.pearsonr r, numpy RMSE
   interp: {times, values, cases: [{t_start, t_end, knots}]}   numpy.interp at numpy.linspace(t_start, t_end, 101)
+  report_table_i: {joint, side, sample, comparisons: [{against, test, t, p, df, tost_p, tost_p_lower, tost_p_upper}]}
+      the report's own right-knee Table I sample (REPORT_KNEE_R) against the paper, OLI and subject01, as
+      tests/cli_report.rs checks report.json (t-test, Welch and TOST p to 1e-10)
 """
 
 import json
@@ -251,12 +254,47 @@ def main():
         knots = np.interp(np.linspace(t0, t1, 101), times, values)
         out["interp"]["cases"].append({"t_start": float(t0), "t_end": float(t1), "knots": [float(v) for v in knots]})
 
+    out["report_table_i"] = report_table_i()
+
     with open(sys.argv[1], "w") as f:
         json.dump(out, f, indent=1)
         f.write("\n")
     print(f"wrote {sys.argv[1]}: {len(out['shapiro'])} Shapiro-Wilk, {len(out['ttest_1samp'])} one-sample, "
           f"{len(out['ttest_ind'])} two-sample, {len(out['tost_1samp']) + len(out['tost_ind'])} TOST, "
           f"{len(out['pearson'])} Pearson, {len(out['interp']['cases'])} interpolation cases")
+
+
+# The report's own Table I sample: the right-knee ROMs of the nine synthetic subjects of
+# tests/cli_report.rs::report_of_nine_synthetic_subjects (report.json table_i, knee_angle r, rom_per_subject), and
+# what the report compares them with: the paper's reference ROM, OLI's single stride (one-sample) and subject01's
+# two strides (Welch, from their mean, SD and n as report.json gives them). Margin 5 deg, alpha 0.05.
+REPORT_KNEE_R = [55.42189392636, 56.96139097987001, 58.500888033379994, 60.04038508688999, 61.5798821404, 63.11937919390999, 64.65887624742, 66.19837330092999, 67.73787035443999]
+REPORT_REFERENCES = {"paper": 67.0, "OLI": 61.7, "subject01": (70.72, 0.04242640687119446, 2)}
+
+
+def report_table_i():
+    x = np.asarray(REPORT_KNEE_R)
+    n = len(x)
+    mean, sd = float(np.mean(x)), float(np.std(x, ddof=1))
+    se1 = sd / math.sqrt(n)
+    rows = []
+    for label in ("paper", "OLI"):
+        mu = REPORT_REFERENCES[label]
+        r = stats.ttest_1samp(x, mu)
+        f = tost_fields(mean - mu, se1, n - 1, 5.0, 0.05)
+        close(f["p_lower"], float(stats.ttest_1samp(x, mu - 5.0, alternative="greater").pvalue), "report lower")
+        close(f["p_upper"], float(stats.ttest_1samp(x, mu + 5.0, alternative="less").pvalue), "report upper")
+        rows.append({"against": label, "test": "one_sample", "t": float(r.statistic), "p": float(r.pvalue),
+                     "df": float(r.df), "tost_p": f["p"], "tost_p_lower": f["p_lower"], "tost_p_upper": f["p_upper"]})
+    mb, sb, nb = REPORT_REFERENCES["subject01"]
+    r = stats.ttest_ind_from_stats(mean, sd, n, mb, sb, nb, equal_var=False)
+    qa, qb = sd**2 / n, sb**2 / nb
+    se = math.sqrt(qa + qb)
+    df = (qa + qb) ** 2 / (qa**2 / (n - 1) + qb**2 / (nb - 1))
+    f = tost_fields(mean - mb, se, df, 5.0, 0.05)
+    rows.append({"against": "subject01", "test": "welch", "t": float(r.statistic), "p": float(r.pvalue), "df": df,
+                 "tost_p": f["p"], "tost_p_lower": f["p_lower"], "tost_p_upper": f["p_upper"]})
+    return {"joint": "knee_angle", "side": "r", "sample": list(REPORT_KNEE_R), "comparisons": rows}
 
 
 def rng_noise(seed, n):
