@@ -455,7 +455,8 @@ fn a_plan_with_its_torques_halved_is_not_feasible() {
     let out = plan_copy("weak");
     let path = out.join("trajectory.csv");
     let text = std::fs::read_to_string(&path).unwrap();
-    let mut t = gait_optimizer::gait::trajectory::Trajectory::from_csv_str(&text, "trajectory.csv").unwrap();
+    let mut t = gait_optimizer::gait::trajectory::Trajectory::from_csv_str(&text, "trajectory.csv")
+        .unwrap();
     for tau in &mut t.tau {
         *tau *= 0.5;
     }
@@ -478,6 +479,8 @@ fn a_plan_with_its_torques_halved_is_not_feasible() {
     assert!(!f["verdict_reasons"].as_array().unwrap().is_empty(), "{f}");
     eprintln!(
         "halved torques: closed loop fell {} CoM RMS {} cm; open loop fell {}",
-        f["modes"]["closed_loop"]["fell"], f["modes"]["closed_loop"]["com_rms_cm"], f["modes"]["open_loop"]["fell"]
+        f["modes"]["closed_loop"]["fell"],
+        f["modes"]["closed_loop"]["com_rms_cm"],
+        f["modes"]["open_loop"]["fell"]
     );
 }

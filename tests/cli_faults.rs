@@ -88,9 +88,20 @@ fn a_subject_id_that_is_a_path_is_refused_and_nothing_is_written_outside_out() {
     let out = tmp.path().join("out");
     for subjects in [
         vec![s(&hostile).to_string()],
-        vec!["models/subjects/s01.toml".to_string(), s(&hostile).to_string()],
+        vec![
+            "models/subjects/s01.toml".to_string(),
+            s(&hostile).to_string(),
+        ],
     ] {
-        let mut args = vec!["optimize", "--max-iter", "1", "-q", "--out", s(&out), "--subject"];
+        let mut args = vec![
+            "optimize",
+            "--max-iter",
+            "1",
+            "-q",
+            "--out",
+            s(&out),
+            "--subject",
+        ];
         args.extend(subjects.iter().map(String::as_str));
         let o = gait(&args, &repo());
         assert_clean_failure(&o, &["hostile.toml", "'id'", "../escaped", "plain name"]);
@@ -129,7 +140,12 @@ fn a_guess_with_swapped_columns_or_a_nan_torque_is_refused_before_solving_naming
     // consistent header the trajectory reader accepts.
     let mut header: Vec<String> = lines[0].split(',').map(String::from).collect();
     for prefix in ["", "v_", "tau_"] {
-        let at = |n: &str| header.iter().position(|h| *h == format!("{prefix}{n}")).unwrap();
+        let at = |n: &str| {
+            header
+                .iter()
+                .position(|h| *h == format!("{prefix}{n}"))
+                .unwrap()
+        };
         let (a, b) = (at("hip_flexion_r"), at("hip_adduction_r"));
         header.swap(a, b);
     }
@@ -150,7 +166,10 @@ fn a_guess_with_swapped_columns_or_a_nan_torque_is_refused_before_solving_naming
     lines[30] = row.join(",");
     std::fs::write(nan.join("trajectory.csv"), lines.join("\n") + "\n").unwrap();
     for (dir, needles) in [
-        (&swapped, vec!["swapped/trajectory.csv", "joint", "hip_adduction_r"]),
+        (
+            &swapped,
+            vec!["swapped/trajectory.csv", "joint", "hip_adduction_r"],
+        ),
         (&nan, vec!["nan/trajectory.csv", "row 30", "tau", "finite"]),
     ] {
         let out = tmp.path().join("out");
@@ -193,7 +212,10 @@ fn out_under_a_regular_file_is_refused_before_solving_with_its_own_cause() {
     );
     assert_clean_failure(&o, &["file/out", "not a directory"]);
     let e = stderr(&o);
-    assert!(!e.contains("not converged") && !e.contains("outputs written"), "{e}");
+    assert!(
+        !e.contains("not converged") && !e.contains("outputs written"),
+        "{e}"
+    );
     assert_eq!(e.matches("error:").count(), 1, "{e}");
     assert_eq!(o.status.code(), Some(BAD_INPUT));
 }
@@ -208,7 +230,14 @@ fn validate_refuses_another_body_an_incomplete_set_and_a_stiff_time_constant_bel
     let urdf = std::fs::read_to_string(d.join("model.urdf")).unwrap();
     std::fs::write(d.join("model.urdf"), urdf + "<!-- another body -->\n").unwrap();
     let o = gait(&["validate", s(&d), "--allow-infeasible"], &repo());
-    assert_clean_failure(&o, &["other_body/model.urdf", "other_body/problem.json", "model_sha256"]);
+    assert_clean_failure(
+        &o,
+        &[
+            "other_body/model.urdf",
+            "other_body/problem.json",
+            "model_sha256",
+        ],
+    );
     assert_eq!(o.status.code(), Some(BAD_INPUT));
     assert!(!d.join("feasibility.json").exists());
     // A set without its manifest (a run killed before it finished).
@@ -216,7 +245,10 @@ fn validate_refuses_another_body_an_incomplete_set_and_a_stiff_time_constant_bel
     copy_dir(base, &d);
     std::fs::remove_file(d.join(OPTIMIZE_MANIFEST)).unwrap();
     let o = gait(&["validate", s(&d), "--allow-infeasible"], &repo());
-    assert_clean_failure(&o, &["no_manifest", "incomplete output set", "outputs.json"]);
+    assert_clean_failure(
+        &o,
+        &["no_manifest", "incomplete output set", "outputs.json"],
+    );
     assert_eq!(o.status.code(), Some(BAD_INPUT));
     // A stiff-contact time constant below 2 × timestep: MuJoCo would raise it silently.
     let v = tmp.path().join("v.toml");
@@ -258,8 +290,15 @@ fn a_kill_during_optimize_leaves_the_previous_set_or_a_refused_one_or_the_new_on
         let now = complete(&d);
         match *expect {
             "previous" => {
-                assert_eq!(now.as_deref(), Some(&before[..]), "{point}: the previous set");
-                assert!(!hidden_files(&d).is_empty(), "{point}: the killed run's temporaries");
+                assert_eq!(
+                    now.as_deref(),
+                    Some(&before[..]),
+                    "{point}: the previous set"
+                );
+                assert!(
+                    !hidden_files(&d).is_empty(),
+                    "{point}: the killed run's temporaries"
+                );
             }
             "new" => {
                 let now = now.unwrap_or_else(|| panic!("{point}: a complete set"));
@@ -308,7 +347,10 @@ fn a_kill_during_validate_leaves_the_previous_replay_or_a_refused_one() {
                 assert!(!previous, "{point}: {e}");
                 let msg = e.to_string();
                 assert!(msg.contains("validate.outputs.json"), "{msg}");
-                let r = gait(&["check", "tests/data/s01_physical.baseline.json", s(&d)], &repo());
+                let r = gait(
+                    &["check", "tests/data/s01_physical.baseline.json", s(&d)],
+                    &repo(),
+                );
                 assert_clean_failure(&r, &["incomplete output set"]);
             }
         }

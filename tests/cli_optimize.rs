@@ -274,7 +274,8 @@ fn a_multi_subject_run_equals_the_single_subject_runs_byte_for_byte() {
                 );
             } else {
                 assert!(
-                    std::fs::read(one.join(f)).unwrap() == std::fs::read(all.join(id).join(f)).unwrap(),
+                    std::fs::read(one.join(f)).unwrap()
+                        == std::fs::read(all.join(id).join(f)).unwrap(),
                     "{id}: {f} differs between the multi-subject and the single-subject run"
                 );
             }

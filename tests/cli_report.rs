@@ -499,7 +499,10 @@ fn report_of_nine_synthetic_subjects() {
             (&tost["p_upper"], &g["tost_p_upper"], "TOST p_upper"),
         ] {
             let (a, b) = (ours.as_f64().unwrap(), theirs.as_f64().unwrap());
-            assert!((a - b).abs() < 1e-10, "{against} {what}: report {a}, SciPy {b}");
+            assert!(
+                (a - b).abs() < 1e-10,
+                "{against} {what}: report {a}, SciPy {b}"
+            );
         }
     }
     let rom = knee_r["simulated"]["mean"].as_f64().unwrap();

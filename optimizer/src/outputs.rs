@@ -643,7 +643,9 @@ pub struct KnotJointShift {
 
 /// An id that is to become a file or directory name and is not a plain name.
 #[derive(Debug, thiserror::Error)]
-#[error("{file}: {field} = {value:?}: not a plain name ({reason}); an id becomes a file or directory name")]
+#[error(
+    "{file}: {field} = {value:?}: not a plain name ({reason}); an id becomes a file or directory name"
+)]
 pub struct NameError {
     /// The file (or label) the id comes from.
     pub file: String,
@@ -920,7 +922,8 @@ impl Manifest {
                 file: file.clone(),
                 what,
             };
-            let bytes = std::fs::read(dir.join(file)).map_err(|e| mismatch(format!("unreadable: {e}")))?;
+            let bytes =
+                std::fs::read(dir.join(file)).map_err(|e| mismatch(format!("unreadable: {e}")))?;
             if bytes.len() as u64 != e.bytes {
                 return Err(mismatch(format!(
                     "has {} bytes, not {}",
@@ -963,8 +966,13 @@ mod set_tests {
             ("s01\n", "only letters"),
             ("é", "only letters"),
         ] {
-            let e = check_plain_name(bad, "f.toml", "id").unwrap_err().to_string();
-            assert!(e.contains("f.toml") && e.contains("id") && e.contains(why), "{bad:?}: {e}");
+            let e = check_plain_name(bad, "f.toml", "id")
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("f.toml") && e.contains("id") && e.contains(why),
+                "{bad:?}: {e}"
+            );
         }
         assert!(check_plain_name(&"a".repeat(129), "f", "id").is_err());
         check_plain_name(&"a".repeat(128), "f", "id").unwrap();
@@ -981,27 +989,43 @@ mod set_tests {
         for (n, b) in &files {
             std::fs::write(d.join(n), b).unwrap();
         }
-        let e = Manifest::check_dir(d, OPTIMIZE_MANIFEST).unwrap_err().to_string();
-        assert!(e.contains("no outputs.json") && e.contains("incomplete"), "{e}");
+        let e = Manifest::check_dir(d, OPTIMIZE_MANIFEST)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("no outputs.json") && e.contains("incomplete"),
+            "{e}"
+        );
         let m = Manifest::of("test", &files);
         std::fs::write(d.join(OPTIMIZE_MANIFEST), m.to_json()).unwrap();
         assert_eq!(Manifest::check_dir(d, OPTIMIZE_MANIFEST).unwrap(), m);
         // Same size, other content.
         std::fs::write(d.join("a.csv"), b"1,3\n").unwrap();
-        let e = Manifest::check_dir(d, OPTIMIZE_MANIFEST).unwrap_err().to_string();
+        let e = Manifest::check_dir(d, OPTIMIZE_MANIFEST)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("a.csv") && e.contains("sha256"), "{e}");
         std::fs::write(d.join("a.csv"), b"1,2,3\n").unwrap();
-        let e = Manifest::check_dir(d, OPTIMIZE_MANIFEST).unwrap_err().to_string();
+        let e = Manifest::check_dir(d, OPTIMIZE_MANIFEST)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("a.csv") && e.contains("bytes"), "{e}");
         std::fs::remove_file(d.join("a.csv")).unwrap();
-        let e = Manifest::check_dir(d, OPTIMIZE_MANIFEST).unwrap_err().to_string();
+        let e = Manifest::check_dir(d, OPTIMIZE_MANIFEST)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("a.csv") && e.contains("unreadable"), "{e}");
         // A manifest naming a file outside its directory is refused.
         let mut m2 = m.clone();
         m2.files.insert("../x".into(), m.files["b.json"].clone());
         std::fs::write(d.join(OPTIMIZE_MANIFEST), m2.to_json()).unwrap();
-        let e = Manifest::check_dir(d, OPTIMIZE_MANIFEST).unwrap_err().to_string();
+        let e = Manifest::check_dir(d, OPTIMIZE_MANIFEST)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("../x"), "{e}");
-        assert_eq!(sha256_hex(b"abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+        assert_eq!(
+            sha256_hex(b"abc"),
+            "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
+        );
     }
 }

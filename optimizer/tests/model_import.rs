@@ -414,7 +414,8 @@ fn committed_description_is_the_generic_model() {
     assert_eq!(lh.coordinates[0].name, "wrist_dev_r");
     assert_eq!(lh.coordinates[0].axis, [1.0, 0.0, 0.0]);
 
-    if let Some(osim) = shared::shared_path("reference/laas_wholebody_model/wholebody_generic.osim") {
+    if let Some(osim) = shared::shared_path("reference/laas_wholebody_model/wholebody_generic.osim")
+    {
         let fresh = gait_optimizer::model::osim::import_osim_file(&osim).unwrap();
         assert_eq!(
             fresh, d,

@@ -296,7 +296,11 @@ fn configuration_from_a_mot_row() {
 /// The repository's Python (`.venv`, where `make deps` installs OpenSim and Pinocchio), else `python3`.
 fn python() -> PathBuf {
     let venv = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python");
-    if venv.is_file() { venv } else { PathBuf::from("python3") }
+    if venv.is_file() {
+        venv
+    } else {
+        PathBuf::from("python3")
+    }
 }
 
 /// Pinocchio (installed by `make deps` into .venv) builds the same model: nq, nv, mass and CoM in a random pose.
@@ -314,7 +318,10 @@ fn pinocchio_agrees_when_available() {
             "pinocchio_agrees_when_available: {} cannot import pinocchio (make deps installs it)",
             python().display()
         );
-        eprintln!("\n*** SKIPPED pinocchio_agrees_when_available: no pinocchio for {} ***\n", python().display());
+        eprintln!(
+            "\n*** SKIPPED pinocchio_agrees_when_available: no pinocchio for {} ***\n",
+            python().display()
+        );
         return;
     }
     let d = generic();

@@ -10,9 +10,9 @@
 
 use gait_optimizer::algorithms::contact::ContactKind;
 use gait_optimizer::gait::pattern::GaitPattern;
+use gait_optimizer::gait::problem::{PRESETS, ProblemConfig};
 use gait_optimizer::gait::trajectory::{Gains, Trajectory};
 use gait_optimizer::model::{ModelDescription, Subject, subject_model};
-use gait_optimizer::gait::problem::{PRESETS, ProblemConfig};
 use gait_optimizer::multibody::Model;
 use gait_optimizer::outputs::{Manifest, ProblemFile, from_json_str};
 use nalgebra::{DMatrix, DVector, Vector3};
@@ -188,7 +188,10 @@ fn manifest_text() -> &'static str {
         Manifest::of(
             "gait optimize",
             &[
-                ("trajectory.csv".to_string(), trajectory_text().as_bytes().to_vec()),
+                (
+                    "trajectory.csv".to_string(),
+                    trajectory_text().as_bytes().to_vec(),
+                ),
                 ("gains.bin".to_string(), gains_bytes().to_vec()),
             ],
         )

@@ -235,7 +235,10 @@ impl OutputSet {
                     let _ = std::fs::remove_file(t);
                 }
                 return Err(e).with_context(|| {
-                    format!("{}: cannot remove the previous manifest", manifest.display())
+                    format!(
+                        "{}: cannot remove the previous manifest",
+                        manifest.display()
+                    )
                 });
             }
         }
@@ -289,7 +292,10 @@ mod tests {
         set.add("figures/f.png", b"png".to_vec());
         set.commit().unwrap();
         let m = Manifest::check_dir(&d, "outputs.json").unwrap();
-        assert_eq!(m.files.keys().collect::<Vec<_>>(), ["a.csv", "figures/f.png"]);
+        assert_eq!(
+            m.files.keys().collect::<Vec<_>>(),
+            ["a.csv", "figures/f.png"]
+        );
         assert_eq!(std::fs::read(d.join("figures/f.png")).unwrap(), b"png");
         let mut left: Vec<String> = std::fs::read_dir(&d)
             .unwrap()

@@ -23,8 +23,8 @@ use gait_optimizer::solvers::{SolveResult, Solver, Status};
 use rayon::prelude::*;
 
 use super::fsio::OutputSet;
-use gait_optimizer::outputs::OPTIMIZE_MANIFEST;
 use super::progress::SolveProgress;
+use gait_optimizer::outputs::OPTIMIZE_MANIFEST;
 
 /// Time scaling of the pattern to the subject's stature.
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -145,8 +145,7 @@ pub fn run(args: OptimizeArgs) -> Result<()> {
             } else {
                 dir.join(&subject.id).join("trajectory.csv")
             };
-            let (xs, us) = initial_guess(&file, &gp)
-                .context("refused as the initial guess")?;
+            let (xs, us) = initial_guess(&file, &gp).context("refused as the initial guess")?;
             gp.guess_xs = xs;
             gp.guess_us = us;
         }
@@ -268,7 +267,10 @@ fn prepare(
 
 /// States and controls of a previous solution, checked against the problem like a plan
 /// ([`GaitProblem::guess_from`]: joint names and order, rows, node times and phases, finite values).
-fn initial_guess(file: &Path, gp: &GaitProblem) -> Result<gait_optimizer::gait::problem::GuessStates> {
+fn initial_guess(
+    file: &Path,
+    gp: &GaitProblem,
+) -> Result<gait_optimizer::gait::problem::GuessStates> {
     let name = file.display().to_string();
     let text = std::fs::read_to_string(file)
         .with_context(|| format!("{name}: cannot read the initial guess"))?;

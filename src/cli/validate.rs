@@ -54,9 +54,15 @@ pub fn load_configs(
         return Err(super::exit::bad_input(format!(
             "{}: attribution.stiff_time_constant = {tc} s is below 2 × timestep = {} s of {} (MuJoCo would \
              silently raise it)",
-            config.map_or_else(|| DEFAULT_VALIDATION_NAME.to_string(), |p| p.display().to_string()),
+            config.map_or_else(
+                || DEFAULT_VALIDATION_NAME.to_string(),
+                |p| p.display().to_string()
+            ),
             2.0 * mcfg.timestep,
-            mujoco.map_or_else(|| DEFAULT_CONFIG_NAME.to_string(), |p| p.display().to_string()),
+            mujoco.map_or_else(
+                || DEFAULT_CONFIG_NAME.to_string(),
+                |p| p.display().to_string()
+            ),
         )));
     }
     Ok((vcfg, mcfg))
@@ -95,7 +101,10 @@ pub fn run(a: ValidateArgs) -> Result<()> {
         .map(|b| gait_optimizer::outputs::sha256_hex(&b))
         .with_context(|| format!("{}: cannot read", manifest.display()))?;
     let mut set = OutputSet::new(&a.out_dir, VALIDATE_MANIFEST, "gait validate");
-    set.add("replay_closed_loop.csv", v.closed_loop_csv.clone().into_bytes());
+    set.add(
+        "replay_closed_loop.csv",
+        v.closed_loop_csv.clone().into_bytes(),
+    );
     set.add("feasibility.json", v.json().into_bytes());
     set.made_from(OPTIMIZE_MANIFEST, plan_sha);
     set.commit()

@@ -55,7 +55,12 @@ pub fn assert_clean_failure(o: &Output, needles: &[&str]) {
 pub fn seal(dir: &Path, manifest: &str, names: &[&str]) {
     let files: Vec<(String, Vec<u8>)> = names
         .iter()
-        .map(|n| (n.to_string(), std::fs::read(dir.join(n)).expect("a file to seal")))
+        .map(|n| {
+            (
+                n.to_string(),
+                std::fs::read(dir.join(n)).expect("a file to seal"),
+            )
+        })
         .collect();
     let mut m = gait_optimizer::outputs::Manifest::of("test", &files);
     if manifest == gait_optimizer::outputs::VALIDATE_MANIFEST {

@@ -958,12 +958,16 @@ mod tests {
                 .collect();
             let y = lowpass_zero_phase(&x, fc, rate);
             // Least-squares amplitude of the sinusoid over the middle (zero phase: y = g x).
-            let (num, den) = (2000..6000).fold((0.0, 0.0), |(n, d), i| (n + x[i] * y[i], d + x[i] * x[i]));
+            let (num, den) =
+                (2000..6000).fold((0.0, 0.0), |(n, d), i| (n + x[i] * y[i], d + x[i] * x[i]));
             let gain = num / den;
             let pi = std::f64::consts::PI;
             let r = (pi * f / rate).tan() / (pi * fc / rate).tan();
             let expected = 1.0 / (1.0 + r.powi(4));
-            assert!((gain - expected).abs() < 1e-4, "{f} Hz: gain {gain}, expected {expected}");
+            assert!(
+                (gain - expected).abs() < 1e-4,
+                "{f} Hz: gain {gain}, expected {expected}"
+            );
             if f == fc {
                 assert!((gain - 0.5).abs() < 1e-4, "{gain}");
             }

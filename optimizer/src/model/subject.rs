@@ -126,7 +126,10 @@ impl Subject {
             return Err(bad(
                 "id",
                 format!("{:?}", self.id),
-                format!("not a plain name ({}); it becomes a directory name", e.reason),
+                format!(
+                    "not a plain name ({}); it becomes a directory name",
+                    e.reason
+                ),
             ));
         }
         let (hl, hh) = HEIGHT_BOUNDS;
@@ -249,7 +252,9 @@ mod tests {
     fn an_id_that_is_not_a_plain_name_is_refused_naming_file_and_field() {
         for id in ["../escaped", "/tmp/x", "a/b", "..", ".hidden", "s 01"] {
             let text = format!("id={id:?}\nheight=1.7\nmass=70\nsex='male'\n");
-            let e = Subject::from_toml_str(&text, "a.toml").unwrap_err().to_string();
+            let e = Subject::from_toml_str(&text, "a.toml")
+                .unwrap_err()
+                .to_string();
             assert!(
                 e.contains("a.toml") && e.contains("'id'") && e.contains("plain name"),
                 "{id}: {e}"

@@ -150,4 +150,3 @@ pub fn config() -> ProptestConfig {
         ..ProptestConfig::default()
     }
 }
-

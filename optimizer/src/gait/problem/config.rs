@@ -496,8 +496,14 @@ mod tests {
             ("baumgarte = [nan, 1.0]\n", "problem.baumgarte"),
             ("torsion = -inf\n", "problem.torsion"),
             ("[weights]\ncom = nan\n", "problem.weights.com"),
-            ("[joint_range_deg]\nknee_angle_r = [nan, 0.0]\n", "problem.joint_range_deg.knee_angle_r"),
-            ("[joint_range_deg]\nknee_angle_r = [10.0, 0.0]\n", "problem.joint_range_deg.knee_angle_r"),
+            (
+                "[joint_range_deg]\nknee_angle_r = [nan, 0.0]\n",
+                "problem.joint_range_deg.knee_angle_r",
+            ),
+            (
+                "[joint_range_deg]\nknee_angle_r = [10.0, 0.0]\n",
+                "problem.joint_range_deg.knee_angle_r",
+            ),
         ] {
             let t: toml::Table = toml::from_str(table).unwrap();
             let e = physical.overlaid(&t, "g.toml").unwrap_err().to_string();

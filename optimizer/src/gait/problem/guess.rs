@@ -98,7 +98,9 @@ impl super::GaitProblem {
         })?;
         let m = &*self.model;
         let names = crate::gait::model_joint_names(m);
-        if t.joint_names.len() != names.len() || t.joint_names.iter().zip(&names).any(|(a, b)| a != b) {
+        if t.joint_names.len() != names.len()
+            || t.joint_names.iter().zip(&names).any(|(a, b)| a != b)
+        {
             let at = names
                 .iter()
                 .zip(&t.joint_names)
