@@ -38,7 +38,7 @@ pub fn run(a: ReportArgs) -> Result<()> {
 /// `gait report STUDY_OUT`: the population report of a `gait study` output (see `crate::report::study`).
 fn study_report(dir: &std::path::Path, dest: &std::path::Path) -> Result<()> {
     let files = crate::report::study::study_report_files(dir)?;
-    write_set(&dest, files)?;
+    write_set(dest, files)?;
     println!("study report: {}", dest.join("report.md").display());
     Ok(())
 }
