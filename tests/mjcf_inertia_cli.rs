@@ -91,15 +91,22 @@ fn impossible_toe_inertia_is_loaded_exactly() {
 }
 
 #[test]
-fn default_subject_inertias_are_physical_or_patched() {
-    // Whether or not the scaling keeps every tensor physical, the export handles it; record which.
+fn default_subject_inertias_are_all_physical_and_nothing_is_patched() {
+    // s01's scaled tensors are all physical (measured): the export patches none, and a patch of any body here
+    // would be a regression of the scaling or of the check (the patch itself is tested on the bad toes above).
     let model = Model::from_urdf_str(&s01_urdf(), "s01.urdf").unwrap();
     let export = to_mjcf(&model, &MujocoConfig::default()).unwrap();
     let (_, _, patched) = load_export(&export.xml).unwrap();
-    assert_eq!(patched, export.corrected_inertias);
+    assert!(patched.is_empty(), "{patched:?}");
+    assert!(
+        export.corrected_inertias.is_empty(),
+        "{:?}",
+        export.corrected_inertias
+    );
+    assert_eq!(export.bodies.len(), 25);
     for b in &export.bodies {
         let p = gait_mjcf::PrincipalInertia::of(&b.inertia.inertia);
-        assert_eq!(p.is_physical(), !patched.contains(&b.name), "{}", b.name);
+        assert!(p.is_physical(), "{}", b.name);
     }
 }
 
