@@ -75,6 +75,8 @@ pydeps:
 	@[ -x $(VENV)/bin/python ] || python3 -m venv $(VENV)
 	@$(VENV)/bin/python -c "import opensim, numpy" 2>/dev/null || \
 	  $(VENV)/bin/pip install -q $(PY_PKGS)
+	@# Pinocchio (PyPI `pin`, ~10 s) for optimizer/tests/model_urdf.rs::pinocchio_agrees_when_available.
+	@$(VENV)/bin/python -c "import pinocchio" 2>/dev/null || $(VENV)/bin/pip install -q pin
 
 ## Install `gait` into ~/.cargo/bin: it carries its default inputs (models/*.toml, presets, reference, font),
 ## so it runs from any directory (tests/cli_anywhere.rs).

@@ -57,19 +57,7 @@ const FIGURES: [(&str, u32, u32); 7] = [
 ];
 
 fn shared() -> Option<PathBuf> {
-    let base = std::env::var_os("GAITOPT_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| repo().join("../shared"));
-    let mot = base.join("reference/laas_OLI_walk/OLI_F_3.mot");
-    if mot.is_file() {
-        Some(mot)
-    } else {
-        eprintln!(
-            "\n*** SKIPPED: {} not found (set GAITOPT_SHARED) ***\n",
-            mot.display()
-        );
-        None
-    }
+    common::shared_path("reference/laas_OLI_walk/OLI_F_3.mot")
 }
 
 /// Linear interpolation of the motion's row at time `t` (column 0 is time).
@@ -239,6 +227,7 @@ fn summary(name: &str, mass: f64, i: usize, scale: f64) -> Summary {
             rom_deg: [("knee_angle_r".to_string(), 60.0)].into(),
             peak_vertical_grf_bw: 1.1,
         },
+        model_sha256: None,
     }
 }
 
@@ -346,6 +335,19 @@ fn write_subjects(out: &Path, mot_path: &Path) {
                 ));
             }
             std::fs::write(dir.join("replay_closed_loop.csv"), r).unwrap();
+        }
+        // Complete output sets, as `gait optimize` and `gait validate` leave them.
+        let mut planned = vec!["trajectory.csv", "model.urdf", "summary.json", "solver.csv"];
+        if i < 3 {
+            planned.push("problem.json");
+        }
+        common::seal(&dir, gait_optimizer::outputs::OPTIMIZE_MANIFEST, &planned);
+        if i < 5 {
+            let mut validated = vec!["feasibility.json"];
+            if i == 0 {
+                validated.push("replay_closed_loop.csv");
+            }
+            common::seal(&dir, gait_optimizer::outputs::VALIDATE_MANIFEST, &validated);
         }
     }
 }
@@ -467,9 +469,47 @@ fn report_of_nine_synthetic_subjects() {
         .iter()
         .find(|r| r["joint"] == "knee_angle" && r["side"] == "r")
         .unwrap();
+    // The report's statistics against SciPy (tools/scipy_reference.py, `report_table_i`: this very sample).
+    let scipy: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(repo().join("optimizer/tests/data/scipy_stats.json")).unwrap(),
+    )
+    .unwrap();
+    let golden = &scipy["report_table_i"];
+    assert_eq!(
+        knee_r["rom_per_subject"], golden["sample"],
+        "the synthetic sample changed: update REPORT_KNEE_R in tools/scipy_reference.py and rerun it"
+    );
+    for g in golden["comparisons"].as_array().unwrap() {
+        let against = g["against"].as_str().unwrap();
+        let (t, tost) = if against == "paper" {
+            (&knee_r["vs_paper"]["t_test"], &knee_r["vs_paper"]["tost"])
+        } else {
+            let d = knee_r["vs_datasets"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|d| d["dataset"] == against)
+                .unwrap_or_else(|| panic!("no comparison with {against}"));
+            assert_eq!(d["test"], g["test"], "{against}");
+            (&d["t_test"], &d["tost"])
+        };
+        for (ours, theirs, what) in [
+            (&t["t"], &g["t"], "t"),
+            (&t["p"], &g["p"], "p"),
+            (&t["df"], &g["df"], "df"),
+            (&tost["p"], &g["tost_p"], "TOST p"),
+            (&tost["p_lower"], &g["tost_p_lower"], "TOST p_lower"),
+            (&tost["p_upper"], &g["tost_p_upper"], "TOST p_upper"),
+        ] {
+            let (a, b) = (ours.as_f64().unwrap(), theirs.as_f64().unwrap());
+            assert!(
+                (a - b).abs() < 1e-10,
+                "{against} {what}: report {a}, SciPy {b}"
+            );
+        }
+    }
     let rom = knee_r["simulated"]["mean"].as_f64().unwrap();
     assert!((rom - 61.7).abs() < 6.0, "right knee ROM {rom} vs OLI 61.7");
-    assert!(knee_r["vs_paper"]["t_test"]["p"].as_f64().is_some());
     assert!(knee_r["normality"]["p"].as_f64().is_some());
     let datasets: Vec<&str> = knee_r["vs_datasets"]
         .as_array()
@@ -488,7 +528,9 @@ fn report_of_nine_synthetic_subjects() {
     let o = gait(&["report", "out", "--out", "again"], tmp.path());
     assert!(o.status.success(), "{}", common::stderr(&o));
     let (a, b) = (files_under(&dir), files_under(&tmp.path().join("again")));
-    assert_eq!(a.len(), 3 + 2 * FIGURES.len());
+    // report.md, report.html, report.json, the figures, and the manifest report.outputs.json.
+    assert_eq!(a.len(), 4 + 2 * FIGURES.len());
+    assert!(a.iter().any(|(p, _)| p == Path::new("report.outputs.json")));
     assert_eq!(a.len(), b.len());
     for ((pa, da), (pb, db)) in a.iter().zip(&b) {
         assert_eq!(pa, pb);
