@@ -239,6 +239,7 @@ fn summary(name: &str, mass: f64, i: usize, scale: f64) -> Summary {
             rom_deg: [("knee_angle_r".to_string(), 60.0)].into(),
             peak_vertical_grf_bw: 1.1,
         },
+        periodicity: None,
     }
 }
 

@@ -205,7 +205,8 @@ impl MujocoConfig {
         Ok(cfg)
     }
 
-    fn check(&self, file: &str) -> Result<(), ConfigError> {
+    /// Refuses settings MuJoCo cannot use or would silently change, naming `file` and the field.
+    pub fn check(&self, file: &str) -> Result<(), ConfigError> {
         let bad = |field: &'static str, message: String| {
             Err(ConfigError::Invalid {
                 file: file.into(),

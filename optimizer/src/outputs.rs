@@ -567,6 +567,35 @@ pub struct Summary {
     pub timings: SummaryTimings,
     /// Gait figures of the solution.
     pub gait: GaitFigures,
+    /// How far the cycle's end is from its start moved one stride ahead (absent in older files).
+    #[serde(default)]
+    pub periodicity: Option<PeriodicityGap>,
+}
+
+/// The periodicity gap of a plan: its final state against its initial state moved one stride ahead along x
+/// (`gait::problem::GaitProblem::periodicity_gap`). Signed base offsets, largest absolute joint figures.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PeriodicityGap {
+    /// Whether the problem asked for a periodic cycle (`problem.periodic`).
+    pub periodic: bool,
+    /// The stride the initial state is moved by (m).
+    pub stride_m: f64,
+    /// Largest joint angle gap (deg).
+    pub joint_angle_deg: f64,
+    /// Largest joint rate gap (rad/s).
+    pub joint_rate: f64,
+    /// Base position gap along x (mm).
+    pub base_forward_mm: f64,
+    /// Base position gap along y (mm).
+    pub base_sideways_mm: f64,
+    /// Base height gap (mm).
+    pub base_height_mm: f64,
+    /// Base orientation gap (deg, the rotation angle).
+    pub base_orientation_deg: f64,
+    /// Base linear velocity gap (m/s, norm).
+    pub base_linear_velocity: f64,
+    /// Base angular velocity gap (rad/s, norm).
+    pub base_angular_velocity: f64,
 }
 
 /// Timings in `summary.json`.

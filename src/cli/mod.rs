@@ -14,6 +14,7 @@ mod progress;
 mod report;
 mod study;
 mod validate;
+mod walk;
 
 mod baseline;
 mod check;
@@ -61,6 +62,8 @@ pub enum Command {
     Baseline(baseline::BaselineArgs),
     /// Compare a validated output directory with a baseline, metric by metric (exits 5 on a regression).
     Check(check::CheckArgs),
+    /// Chain a periodic plan over many cycles and walk it in MuJoCo 2.2 with the gains, under disturbances.
+    Walk(walk::WalkArgs),
 }
 
 /// Parses the command line and runs it.
@@ -77,5 +80,6 @@ pub fn run() -> anyhow::Result<()> {
         Command::Study(cmd) => study::run(cmd),
         Command::Baseline(args) => baseline::run(args),
         Command::Check(args) => check::run(args),
+        Command::Walk(args) => walk::run(args),
     }
 }

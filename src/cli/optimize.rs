@@ -390,6 +390,7 @@ fn solve_one(
             build,
         },
         gait: figures,
+        periodicity: Some(gp.periodicity_gap(&xs)),
     };
     std::fs::create_dir_all(out)
         .with_context(|| format!("{}: cannot create the directory", out.display()))?;

@@ -111,6 +111,16 @@ pub struct FallConfig {
     pub pelvis_height_fraction: f64,
 }
 
+impl FallConfig {
+    /// Falling, the one definition `gait validate` and `gait walk` share: the pelvis (the free flyer's origin)
+    /// lower above the floor than `pelvis_height_fraction` × its height above the floor at the start (or MuJoCo
+    /// flagging a bad state, which the replay counts as a fall too). Returns whether the pelvis at height
+    /// `pelvis_z` has fallen, for a start at `pelvis_z0` over a floor at `floor`.
+    pub fn fallen(&self, pelvis_z0: f64, pelvis_z: f64, floor: f64) -> bool {
+        pelvis_z - floor < self.pelvis_height_fraction * (pelvis_z0 - floor)
+    }
+}
+
 /// Metric options.
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]

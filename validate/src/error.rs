@@ -41,4 +41,16 @@ pub enum ValidateError {
     /// The validation settings are invalid.
     #[error(transparent)]
     Config(#[from] ValidationConfigError),
+    /// A setting of `gait walk` or `gait robustness` (a `[disturbance]` field) makes no run.
+    #[error("{file}: {field} = {value}: {reason}")]
+    Setting {
+        /// The file (or `command line`).
+        file: String,
+        /// The field.
+        field: String,
+        /// Its value.
+        value: String,
+        /// Why.
+        reason: String,
+    },
 }

@@ -29,6 +29,7 @@ pub mod standing;
 pub mod support;
 pub mod sys;
 pub mod validation;
+pub mod walk;
 
 pub use check::{
     DynamicsCheck, SphereCheck, StepTiming, check_contact_spheres, check_dynamics, time_steps,

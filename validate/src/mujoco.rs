@@ -564,6 +564,45 @@ impl MjModel {
         Ok(patched)
     }
 
+    /// Scales every body's mass and rotational inertia by `factor` (the model-error disturbance of `gait walk`:
+    /// the simulated body heavier or lighter than the plan's), then recomputes `body_subtreemass` and MuJoCo's
+    /// constants derived from the inertias (`mj_setConst`).
+    pub fn scale_inertias(&mut self, factor: f64) -> Result<(), MujocoError> {
+        if !(factor > 0.0 && factor.is_finite()) {
+            return Err(MujocoError::Invalid(format!(
+                "mass scale {factor}: must be positive"
+            )));
+        }
+        let nb = self.nbody();
+        let m = self.raw_mut();
+        // SAFETY: each array has nbody × its width entries.
+        unsafe {
+            let mass = std::slice::from_raw_parts_mut(m.body_mass, nb);
+            let inertia = std::slice::from_raw_parts_mut(m.body_inertia, 3 * nb);
+            for x in mass.iter_mut() {
+                *x *= factor;
+            }
+            for x in inertia.iter_mut() {
+                *x *= factor;
+            }
+            let mass = std::slice::from_raw_parts(m.body_mass, nb);
+            let parent = std::slice::from_raw_parts(m.body_parentid, nb);
+            let sub = std::slice::from_raw_parts_mut(m.body_subtreemass, nb);
+            sub.copy_from_slice(mass);
+            for i in (1..nb).rev() {
+                let p = parent[i] as usize;
+                sub[p] += sub[i];
+            }
+            let d = sys::mj_makeData(self.as_ptr());
+            if d.is_null() {
+                return Err(MujocoError::Alloc);
+            }
+            sys::mj_setConst(self.ptr.as_ptr(), d);
+            sys::mj_deleteData(d);
+        }
+        Ok(())
+    }
+
     /// Control range `(lo, hi)` of actuator `a` (`(-inf, inf)` if it is not `ctrllimited`).
     pub fn ctrl_range(&self, a: usize) -> (f64, f64) {
         let nu = self.nu();

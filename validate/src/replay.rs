@@ -368,8 +368,10 @@ struct Controller<'a> {
     restore: DampingGuard<'a>,
     gain_damping: Vec<f64>,
     fed_node: Option<usize>,
-    /// The control before clamping (per trajectory joint).
+    /// The control law's output before clamping (per trajectory joint).
     u: DVector<f64>,
+    /// The control applied: the law's, then changed by the replay's [`StepHook`] (before clamping).
+    applied: DVector<f64>,
 }
 
 impl<'a> Controller<'a> {
@@ -401,6 +403,7 @@ impl<'a> Controller<'a> {
             restore,
             fed_node: None,
             u: DVector::zeros(names.len()),
+            applied: DVector::zeros(names.len()),
         })
     }
 
@@ -469,10 +472,10 @@ impl<'a> Controller<'a> {
     fn write(&self, d: &mut MjData<'_>, sim: &Sim, v: &DVector<f64>, rec: &mut RunRecord) -> bool {
         let mut any = false;
         let ctrl = d.ctrl_mut();
-        for j in 0..self.u.len() {
+        for j in 0..self.applied.len() {
             let (lo, hi) = sim.ranges[j];
-            let c = self.u[j].clamp(lo, hi);
-            if c != self.u[j] {
+            let c = self.applied[j].clamp(lo, hi);
+            if c != self.applied[j] {
                 any = true;
                 rec.saturated[j] = true;
             }
@@ -616,6 +619,56 @@ pub fn replay_observed(
     forces: AppliedForces,
     observe: &mut dyn FnMut(&StepView<'_, '_>) -> Result<(), ValidateError>,
 ) -> Result<RunRecord, ValidateError> {
+    struct Observer<'f, 'g>(
+        &'f mut dyn FnMut(&StepView<'_, '_>) -> Result<(), ValidateError>,
+        std::marker::PhantomData<&'g ()>,
+    );
+    impl StepHook for Observer<'_, '_> {
+        fn after_step(&mut self, view: &StepView<'_, '_>) -> Result<(), ValidateError> {
+            (self.0)(view)
+        }
+    }
+    replay_hooked(
+        plan,
+        sim,
+        control,
+        cfg,
+        forces,
+        &mut Observer(observe, std::marker::PhantomData),
+    )
+}
+
+/// What acts on a replay besides its control law, step by step: disturbances (`gait walk`'s pushes, torque
+/// noise, control delay) and observers.
+pub trait StepHook {
+    /// Before MuJoCo's step at time `t` (s, absolute) of node `node`: may change the control `u` (per
+    /// trajectory joint, before clamping to the actuators' ranges) and MuJoCo's applied forces in `data`.
+    fn before_step(
+        &mut self,
+        node: usize,
+        t: f64,
+        u: &mut DVector<f64>,
+        data: &mut MjData<'_>,
+    ) -> Result<(), ValidateError> {
+        let _ = (node, t, u, data);
+        Ok(())
+    }
+    /// After the step, as [`replay_observed`]'s observer.
+    fn after_step(&mut self, view: &StepView<'_, '_>) -> Result<(), ValidateError> {
+        let _ = view;
+        Ok(())
+    }
+}
+
+/// [`replay`] with `hook` called before and after every MuJoCo step.
+pub fn replay_hooked(
+    plan: &Plan,
+    sim: &Sim,
+    control: &Control,
+    cfg: &ValidationConfig,
+    forces: AppliedForces,
+    hook: &mut dyn StepHook,
+) -> Result<RunRecord, ValidateError> {
     let tr = &plan.traj;
     let mj = &sim.mj;
     let n = plan.nodes();
@@ -638,7 +691,6 @@ pub fn replay_observed(
     let qpos0 = sim.map.qpos_from_q(&tr.q[0])?;
     let qvel0 = sim.map.qvel_from_v(&tr.q[0], &tr.v[0])?;
     d.set_state(qpos0.as_slice(), qvel0.as_slice())?;
-    let h_fall = cfg.fall.pelvis_height_fraction * (tr.q[0][2] - sim.floor_height);
     let mut rec = new_record(plan, schedule.dt);
     let mut k = 0usize;
     let mut next_sample = 0usize;
@@ -673,7 +725,7 @@ pub fn replay_observed(
             rec.samples.push(node_sample(&d, sim, &q, t0 + t)?);
             next_sample += 1;
         }
-        if q[2] - sim.floor_height < h_fall {
+        if cfg.fall.fallen(tr.q[0][2], q[2], sim.floor_height) {
             rec.fell = true;
             rec.fall_time = Some(t0 + t);
             break;
@@ -682,6 +734,8 @@ pub fn replay_observed(
             break;
         }
         ctl.compute(plan, cfg, k, t0 + t, &q, &v);
+        ctl.applied.copy_from(&ctl.u);
+        hook.before_step(k, t0 + t, &mut ctl.applied, &mut d)?;
         if ctl.write(&mut d, sim, &v, &mut rec) {
             rec.saturated_steps += 1;
         }
@@ -703,13 +757,13 @@ pub fn replay_observed(
         rec.mujoco_seconds += tm.elapsed().as_secs_f64();
         rec.steps += 1;
         rec.duration += hk;
-        observe(&StepView {
+        hook.after_step(&StepView {
             node: k,
             t: t0 + t,
             h: hk,
             q: &q,
             v: &v,
-            u: &ctl.u,
+            u: &ctl.applied,
             data: &d,
         })?;
         if bad_state_count(&d) > 0 {

@@ -74,6 +74,9 @@ pub struct Weights {
     /// Contact force regularization `‖λ‖²`, with `force_regularization`: it shares the load between contacts
     /// instead of letting one pull on the floor.
     pub contact_force: f64,
+    /// The terminal state towards the initial state moved one stride ahead, with `periodic` (× the last
+    /// interval's time step under `terminal_dt`): large, so that the cycle closes to within the gap targets.
+    pub periodic: f64,
 }
 
 /// Which coordinates of a CoM target are taken from the subject's model in the target posture.
@@ -185,6 +188,11 @@ pub struct ProblemConfig {
     /// angle: peak plantarflexion and peak knee flexion fall at different instants; the base orientation keeps
     /// the mid-phase knot. A pattern without peaks is refused, naming the field.
     pub joint_peaks: bool,
+    /// Periodic cycle: a terminal cost (weight `periodic`) pulls the final state onto the initial state moved one
+    /// stride ahead along x (orientation, joints and every velocity equal), so that cycles chain without a jump.
+    /// The initial state stays fixed (the trial's, put on its contacts): FDDP's shooting problem has a fixed
+    /// `x0`, and keeping it anchors the cycle to the trial the plan is compared with.
+    pub periodic: bool,
     /// Cost weights.
     pub weights: Weights,
     /// Solver: `box_fddp` (torque limits) or `fddp`.

@@ -87,6 +87,10 @@ pub const TERMS: &[CostTerm] = &[
         name: "contact_forces",
         items: contact_forces,
     },
+    CostTerm {
+        name: "periodic",
+        items: periodic,
+    },
 ];
 
 /// What every node's costs share: the model, the configuration, the targets and the fixed references.
@@ -115,6 +119,8 @@ pub struct CostInputs<'a> {
     pub posture_weights: DVector<f64>,
     /// The joint-limit barrier: its reference state and bounds on `x ⊖ x_ref`.
     pub limits: LimitBounds,
+    /// The initial state moved one stride ahead: the terminal state's reference under `periodic`.
+    pub periodic_target: DVector<f64>,
 }
 
 /// The joint-limit barrier's reference state and its lower and upper bounds on `x ⊖ x_ref`.
@@ -629,6 +635,25 @@ fn contact_forces(c: &NodeContext) -> Vec<CostItem> {
         ));
     }
     out
+}
+
+/// `periodic` (terminal node, `periodic` on): `x_N ⊖ x_0⁺`, the terminal state against the initial state moved
+/// one stride ahead, every row (base position and orientation, joints, all velocities).
+fn periodic(c: &NodeContext) -> Vec<CostItem> {
+    let config = c.config();
+    if !(c.terminal && config.periodic) {
+        return Vec::new();
+    }
+    let r = ResidualState {
+        state: c.inputs.state.clone(),
+        reference: c.inputs.periodic_target.clone(),
+    };
+    vec![item(
+        "periodic",
+        Box::new(r),
+        Activation::Quadratic,
+        config.weights.periodic,
+    )]
 }
 
 /// The posture residual's weights per tangent row: base translation 0, the trunk (pelvis orientation and

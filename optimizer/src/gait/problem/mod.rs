@@ -42,6 +42,9 @@
 //! - `friction_<frame>` (`friction_cone`), `force_<frame>` (`force_regularization`): the friction cone (μ,
 //!   inscribed linearized facets, unilateral row; about the world vertical for points) and for soles the CoP
 //!   inside the foot's trapezoid outline; `‖λ‖²` shares the load between contacts instead of letting one pull.
+//! - `periodic` (`periodic`, terminal node): `x_N ⊖ x_0⁺`, the final state towards the initial state moved one
+//!   stride ahead along x (the next cycle's first contacts ahead of phase 1's), orientation, joints and every
+//!   velocity equal, so that the cycle chains into steady walking without a jump.
 //!
 //! # Smoothed barriers
 //! The optimum rides some of its inequalities (a trailing toe's force held at zero, a swing point at its
@@ -57,6 +60,9 @@
 //! impulse on them: the pattern's posture played on another body is not quite on its contacts. Phase 1's
 //! contact references are those frames put on the floor; later contacts take over from the previous ones (a
 //! toe from its flat sole, a sole from its heel), so a foot's references stay consistent with its geometry.
+//!
+//! The initial state is fixed, also under `periodic`: FDDP's shooting problem has a fixed `x0`, and the
+//! trial's own state keeps the periodic cycle anchored to the motion the plan is compared with (Table I, ROM).
 //!
 //! # Initial guess
 //! From the pattern alone: the knot postures interpolated on the manifold, each node's base shifted so that its
@@ -87,7 +93,8 @@ use crate::ocp::contact_fwd::{DifferentialContactFwdDynamics, NamedContact};
 use crate::ocp::integrated::IntegratedActionModel;
 use crate::ocp::{ActionModel, ShootingProblem, State};
 use contacts::{
-    POINTS, contact_references, fit_base, make_consistent, named_contact, rescale_positions,
+    POINTS, contact_references, derive_reference, fit_base, make_consistent, named_contact,
+    rescale_positions,
 };
 use costs::{CostInputs, NodeContext};
 use layout::Layout;
@@ -149,6 +156,10 @@ pub struct GaitProblem {
     /// How far the contact fit moved each knot posture of the pattern (x0 always; the mid and phase-end
     /// knots when the targets are made consistent).
     pub knot_fits: Vec<KnotFit>,
+    /// The cycle's stride (m, along x): the next cycle's first contacts ahead of phase 1's.
+    pub stride: f64,
+    /// The initial state moved one stride ahead along x: the terminal reference of `periodic`.
+    pub periodic_target: DVector<f64>,
 }
 
 /// The subject's pattern: the pattern's positions scaled by the subject model's leg length over the source
@@ -280,6 +291,13 @@ pub fn build_gait_problem(
     };
     let targets = targets::phase_targets((m, &mut data), &inputs, &q0)?;
 
+    // The stride: how far the next cycle's first contacts (derived from the last phase's, as the terminal
+    // node's landing costs place them) lie ahead of phase 1's along x.
+    let stride = cycle_stride(m, &pattern_contacts[0], &phase_contacts);
+    let mut periodic_target = DVector::zeros(m.nq + m.nv);
+    periodic_target.rows_mut(0, m.nq).copy_from(&q0);
+    periodic_target.rows_mut(m.nq, m.nv).copy_from(&v0);
+    periodic_target[0] += stride;
     let joints = super::model_joint_names(m);
     let inputs = CostInputs {
         model: &model,
@@ -297,6 +315,7 @@ pub fn build_gait_problem(
         state: State::multibody(model.clone()),
         posture_weights: costs::posture_weights(m, &joints, config),
         limits: costs::joint_limit_bounds(m, &joints, config, file)?,
+        periodic_target: periodic_target.clone(),
     };
     // Each node's costs, built once: described for problem.json, then handed to its action model.
     let bounds = torque_limits.as_ref().map(|t| (-t.clone(), t.clone()));
@@ -344,5 +363,59 @@ pub fn build_gait_problem(
         torque_limits,
         node_costs,
         knot_fits,
+        stride,
+        periodic_target,
     })
+}
+
+/// The stride of a cycle (m, along x): the mean forward offset of the next cycle's first contacts (each derived
+/// from the last phase's contacts, as the terminal node's landing costs place them) from phase 1's own.
+fn cycle_stride(
+    m: &Model,
+    first: &[NamedContact],
+    phase_contacts: &[Vec<NamedContact>],
+) -> f64 {
+    let last = &phase_contacts[phase_contacts.len() - 1];
+    let offsets: Vec<f64> = first
+        .iter()
+        .zip(&phase_contacts[0])
+        .filter(|(c, _)| !last.iter().any(|o| o.name == c.name))
+        .map(|(c, start)| {
+            derive_reference(m, last, c).contact.reference.translation.x
+                - start.contact.reference.translation.x
+        })
+        .collect();
+    if offsets.is_empty() {
+        0.0
+    } else {
+        offsets.iter().sum::<f64>() / offsets.len() as f64
+    }
+}
+
+impl GaitProblem {
+    /// How far the final state `xs[N]` is from the initial state moved one stride ahead
+    /// ([`GaitProblem::periodic_target`]): `summary.json`'s periodicity gap, whether `periodic` is on or not.
+    pub fn periodicity_gap(&self, xs: &[DVector<f64>]) -> crate::outputs::PeriodicityGap {
+        let m = &*self.model;
+        let (nq, nv) = (m.nq, m.nv);
+        let xn = &xs[xs.len() - 1];
+        let target = &self.periodic_target;
+        let qn = xn.rows(0, nq).into_owned();
+        let qt = target.rows(0, nq).into_owned();
+        let dq = crate::algorithms::configuration::difference(m, &qt, &qn);
+        let dv = xn.rows(nq, nv) - target.rows(nq, nv);
+        let amax = |v: nalgebra::DVectorView<f64>| v.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        crate::outputs::PeriodicityGap {
+            periodic: self.config.periodic,
+            stride_m: self.stride,
+            joint_angle_deg: amax(dq.rows(6, nv - 6)).to_degrees(),
+            joint_rate: amax(dv.rows(6, nv - 6)),
+            base_forward_mm: 1e3 * (qn[0] - qt[0]),
+            base_sideways_mm: 1e3 * (qn[1] - qt[1]),
+            base_height_mm: 1e3 * (qn[2] - qt[2]),
+            base_orientation_deg: dq.rows(3, 3).norm().to_degrees(),
+            base_linear_velocity: dv.rows(0, 3).norm(),
+            base_angular_velocity: dv.rows(3, 3).norm(),
+        }
+    }
 }

@@ -1,0 +1,227 @@
+//! `gait walk OUT_DIR --cycles N`: the periodic plan of an output directory chained N times and replayed in
+//! MuJoCo 2.2 with the soft floor and the feedback gains, under the disturbances of a `[disturbance]` file and
+//! the flags; writes `OUT_DIR/walk.json` and `OUT_DIR/walk.csv` (crate `gait-validate`, module `walk`).
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use gait_validate::Plan;
+use gait_validate::walk::{Disturbance, Push, PushPhase, walk};
+
+use super::fsio::write_atomic;
+use super::validate::load_configs;
+
+/// The disturbance flags shared by `gait walk` (each overrides the `--disturbance` file's field).
+#[derive(Debug, Args, Clone, Default)]
+pub struct DisturbanceArgs {
+    /// A `[disturbance]` table (TOML; see validate/src/walk.rs for its fields).
+    #[arg(long)]
+    pub disturbance: Option<PathBuf>,
+    /// A push on the pelvis (N·s over 0.1 s), added to the file's.
+    #[arg(long)]
+    pub push_ns: Option<f64>,
+    /// The push's direction in the walking frame (degrees; 0 forward, 90 left).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub push_dir_deg: f64,
+    /// The push's phase: mid_stance_r, mid_stance_l, double_support_r, double_support_l.
+    #[arg(long)]
+    pub push_phase: Option<String>,
+    /// The push's start time (s from the walk's start), instead of a phase.
+    #[arg(long)]
+    pub push_time: Option<f64>,
+    /// The cycle of `--push-phase` (1-based).
+    #[arg(long, default_value_t = 1)]
+    pub push_cycle: usize,
+    /// The floor moved up (m; negative: down).
+    #[arg(long, allow_hyphen_values = true)]
+    pub floor_offset: Option<f64>,
+    /// Contact friction coefficient.
+    #[arg(long)]
+    pub friction: Option<f64>,
+    /// Contact time constant (s).
+    #[arg(long)]
+    pub time_constant: Option<f64>,
+    /// Segment masses and inertias × this.
+    #[arg(long)]
+    pub mass_scale: Option<f64>,
+    /// Torque noise (fraction of the planned torque).
+    #[arg(long)]
+    pub torque_noise: Option<f64>,
+    /// Seed of the torque noise.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Control delay (MuJoCo steps).
+    #[arg(long)]
+    pub delay_steps: Option<usize>,
+}
+
+impl DisturbanceArgs {
+    /// The disturbance: the file's, then the flags over it.
+    pub fn disturbance(&self) -> Result<Disturbance> {
+        let mut d = match &self.disturbance {
+            Some(p) => Disturbance::load(p)?,
+            None => Disturbance::default(),
+        };
+        if let Some(i) = self.push_ns {
+            let phase = match (&self.push_phase, self.push_time) {
+                (Some(name), _) => Some(PushPhase::parse(name).ok_or_else(|| {
+                    super::exit::bad_input(format!(
+                        "--push-phase {name}: not a phase (mid_stance_r, mid_stance_l, double_support_r, \
+                         double_support_l)"
+                    ))
+                })?),
+                (None, Some(_)) => None,
+                (None, None) => Some(PushPhase::MidStanceR),
+            };
+            d.push.push(Push {
+                impulse_ns: i,
+                direction_deg: self.push_dir_deg,
+                time: if phase.is_some() { None } else { self.push_time },
+                phase,
+                cycle: self.push_cycle,
+            });
+        }
+        if let Some(x) = self.floor_offset {
+            d.floor_offset_m = x;
+        }
+        if let Some(x) = self.friction {
+            d.friction = Some(x);
+        }
+        if let Some(x) = self.time_constant {
+            d.time_constant = Some(x);
+        }
+        if let Some(x) = self.mass_scale {
+            d.mass_scale = x;
+        }
+        if let Some(x) = self.torque_noise {
+            d.torque_noise = x;
+        }
+        if let Some(x) = self.seed {
+            d.seed = x;
+        }
+        if let Some(x) = self.delay_steps {
+            d.delay_steps = x;
+        }
+        Ok(d)
+    }
+
+    /// The name errors of the disturbance are labelled with.
+    pub fn label(&self) -> String {
+        self.disturbance.as_ref().map_or_else(
+            || "command line".to_string(),
+            |p| format!("{} (and the command line)", p.display()),
+        )
+    }
+}
+
+/// `gait walk`.
+#[derive(Debug, Args)]
+pub struct WalkArgs {
+    /// The output directory of `gait optimize` (model.urdf, trajectory.csv, gains.bin).
+    pub out_dir: PathBuf,
+    /// Gait cycles to walk.
+    #[arg(long, default_value_t = 10)]
+    pub cycles: usize,
+    /// Replay settings (TOML, see models/validation.toml); default: as compiled in.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// MuJoCo settings (TOML, see models/mujoco.toml); default: as compiled in.
+    #[arg(long)]
+    pub mujoco: Option<PathBuf>,
+    /// Exit 0 after a fall (without it, a fall exits with code 4).
+    #[arg(long)]
+    pub allow_fall: bool,
+    /// The disturbances.
+    #[command(flatten)]
+    pub dist: DisturbanceArgs,
+}
+
+fn opt(x: Option<f64>, scale: f64) -> String {
+    x.map_or_else(|| "-".into(), |x| format!("{:.2}", x * scale))
+}
+
+/// Runs `gait walk`.
+pub fn run(a: WalkArgs) -> Result<()> {
+    if a.cycles == 0 || a.cycles > 1000 {
+        return Err(super::exit::bad_input(format!(
+            "--cycles {}: must be in 1..=1000",
+            a.cycles
+        )));
+    }
+    let (vcfg, mcfg) = load_configs(a.config.as_ref(), a.mujoco.as_ref())?;
+    let dist = a.dist.disturbance()?;
+    let mcfg_dist = dist.check(&a.dist.label(), &mcfg)?;
+    let plan = Plan::load(&a.out_dir)?;
+    let w = walk(&plan, a.cycles, &vcfg, &mcfg_dist, &dist)?;
+    let json = a.out_dir.join("walk.json");
+    let csv = a.out_dir.join("walk.csv");
+    write_atomic(&csv, w.csv().as_bytes())?;
+    let text = serde_json::to_string_pretty(&w.report)? + "\n";
+    if let Err(e) = write_atomic(&json, text.as_bytes()) {
+        let _ = std::fs::remove_file(&csv);
+        return Err(e).context("walk.json not written");
+    }
+    let r = &w.report;
+    println!(
+        "{:>5} {:>9} {:>8} {:>8} {:>9} {:>8} {:>9} {:>8} {:>7} {:>6} {:>7}",
+        "cycle",
+        "done",
+        "CoM rms",
+        "CoM max",
+        "base rms",
+        "dist m",
+        "stride m",
+        "width m",
+        "landing",
+        "slip",
+        "GRF bw"
+    );
+    for c in &r.per_cycle {
+        println!(
+            "{:>5} {:>9} {:>8.2} {:>8.2} {:>9.2} {:>8.3} {:>9} {:>8} {:>7} {:>6.2} {:>7.2}",
+            c.cycle,
+            if c.completed {
+                "yes".to_string()
+            } else {
+                c.fall_time
+                    .map_or_else(|| "no".into(), |t| format!("fell {t:.2}"))
+            },
+            c.com_rms_cm,
+            c.com_max_cm,
+            c.base_rms_cm,
+            c.distance_m,
+            opt(c.stride_m, 1.0),
+            opt(c.step_width_m, 1.0),
+            opt(c.landing_max_cm, 1.0),
+            c.stance_slip_cm,
+            c.peak_grf_bw
+        );
+    }
+    println!(
+        "(cm unless marked; landing: largest heel or toe error at the cycle's landings; slip: largest stance slip)"
+    );
+    println!(
+        "walked {:.2} m in {:.2} s: {} of {} cycles{}",
+        r.distance_m,
+        r.simulated_time,
+        r.completed_cycles,
+        r.cycles,
+        r.fall_time
+            .map_or_else(String::new, |t| format!(", fell at {t:.3} s"))
+    );
+    eprintln!("wrote {} and {}", json.display(), csv.display());
+    if r.fell && !a.allow_fall {
+        return Err(super::exit::failure(
+            super::exit::Code::NotFeasible,
+            format!(
+                "{}: fell at {:.3} s in cycle {} (exit code {}; --allow-fall reports it and exits 0)",
+                a.out_dir.display(),
+                r.fall_time.unwrap_or(f64::NAN),
+                r.completed_cycles + 1,
+                super::exit::Code::NotFeasible.value()
+            ),
+        ));
+    }
+    Ok(())
+}
