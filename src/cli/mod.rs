@@ -12,6 +12,7 @@ mod optimize;
 mod pattern;
 mod progress;
 mod report;
+mod robustness;
 mod study;
 mod validate;
 mod walk;
@@ -64,6 +65,8 @@ pub enum Command {
     Check(check::CheckArgs),
     /// Chain a periodic plan over many cycles and walk it in MuJoCo 2.2 with the gains, under disturbances.
     Walk(walk::WalkArgs),
+    /// The steady-walking sweep and the largest pushes survived, by bisection (parallel, deterministic).
+    Robustness(robustness::RobustnessArgs),
 }
 
 /// Parses the command line and runs it.
@@ -81,5 +84,6 @@ pub fn run() -> anyhow::Result<()> {
         Command::Baseline(args) => baseline::run(args),
         Command::Check(args) => check::run(args),
         Command::Walk(args) => walk::run(args),
+        Command::Robustness(args) => robustness::run(args),
     }
 }

@@ -17,6 +17,7 @@ pub mod input;
 pub mod markdown;
 pub mod plots;
 pub mod study;
+pub mod walk;
 
 pub use input::{KnotShift, SolverLog, SubjectInput, read_subject, subject_dirs};
 
@@ -153,6 +154,9 @@ impl Report {
             self.events_section(),
             self.solver_section(),
         ]
+        .into_iter()
+        .chain(walk::section(&self.subjects))
+        .collect()
     }
 
     fn intro_section(&self) -> Section {

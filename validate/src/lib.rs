@@ -24,6 +24,7 @@ pub mod metrics;
 pub mod mujoco;
 pub mod plan;
 pub mod replay;
+pub mod robustness;
 pub mod sim;
 pub mod standing;
 pub mod support;

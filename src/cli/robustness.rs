@@ -1,0 +1,136 @@
+//! `gait robustness OUT_DIR`: the steady-walking sweep and the push bisections of an output directory's plan
+//! (crate `gait-validate`, module `robustness`); writes `OUT_DIR/robustness.json` and prints the tables.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Result;
+use clap::Args;
+use gait_validate::Plan;
+use gait_validate::robustness::{DIRECTIONS, SweepSettings, robustness};
+use gait_validate::walk::PushPhase;
+
+use super::fsio::write_atomic;
+use super::validate::load_configs;
+
+/// `gait robustness`.
+#[derive(Debug, Args)]
+pub struct RobustnessArgs {
+    /// The output directory of `gait optimize` (model.urdf, trajectory.csv, gains.bin).
+    pub out_dir: PathBuf,
+    /// Cycles of each sweep case.
+    #[arg(long, default_value_t = 10)]
+    pub cycles: usize,
+    /// Cycles of each push walk.
+    #[arg(long, default_value_t = 4)]
+    pub push_cycles: usize,
+    /// The cycle pushed (1-based).
+    #[arg(long, default_value_t = 2)]
+    pub push_cycle: usize,
+    /// Upper end of the push bisection (N·s).
+    #[arg(long, default_value_t = 40.0)]
+    pub push_max: f64,
+    /// Bisection steps.
+    #[arg(long, default_value_t = 6)]
+    pub steps: usize,
+    /// Seed of the torque-noise case.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Run the cases one after another (the report is the same bytes as a parallel run).
+    #[arg(long)]
+    pub serial: bool,
+    /// Replay settings (TOML, see models/validation.toml); default: as compiled in.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// MuJoCo settings (TOML, see models/mujoco.toml); default: as compiled in.
+    #[arg(long)]
+    pub mujoco: Option<PathBuf>,
+}
+
+/// Runs `gait robustness`.
+pub fn run(a: RobustnessArgs) -> Result<()> {
+    let bad = |flag: &str, v: String, why: &str| super::exit::bad_input(format!("{flag} {v}: {why}"));
+    if a.cycles == 0 || a.cycles > 1000 {
+        return Err(bad("--cycles", a.cycles.to_string(), "must be in 1..=1000"));
+    }
+    if a.push_cycle == 0 || a.push_cycle > a.push_cycles {
+        return Err(bad(
+            "--push-cycle",
+            a.push_cycle.to_string(),
+            "must be in 1..=--push-cycles",
+        ));
+    }
+    if !(a.push_max > 0.0 && a.push_max.is_finite()) {
+        return Err(bad("--push-max", a.push_max.to_string(), "must be positive"));
+    }
+    if a.steps > 20 {
+        return Err(bad("--steps", a.steps.to_string(), "at most 20"));
+    }
+    let (vcfg, mcfg) = load_configs(a.config.as_ref(), a.mujoco.as_ref())?;
+    let plan = Plan::load(&a.out_dir)?;
+    let s = SweepSettings {
+        cycles: a.cycles,
+        push_cycles: a.push_cycles,
+        push_cycle: a.push_cycle,
+        push_max_ns: a.push_max,
+        bisection_steps: a.steps,
+        seed: a.seed,
+    };
+    let t = Instant::now();
+    let r = robustness(&plan, &vcfg, &mcfg, &s, !a.serial)?;
+    let elapsed = t.elapsed().as_secs_f64();
+    let path = a.out_dir.join("robustness.json");
+    write_atomic(&path, (serde_json::to_string_pretty(&r)? + "\n").as_bytes())?;
+    println!(
+        "{:<24} {:>8} {:>7} {:>8} {:>8} {:>7}",
+        "case", "survived", "cycles", "CoM rms", "landing", "slip"
+    );
+    for c in &r.sweep {
+        println!(
+            "{:<24} {:>8} {:>7} {:>8.2} {:>8} {:>7.2}",
+            c.name,
+            if c.survived {
+                "yes".to_string()
+            } else {
+                format!("fell {:.2}", c.fall_time.unwrap_or(f64::NAN))
+            },
+            c.completed_cycles,
+            c.worst_com_rms_cm,
+            c.landing_max_cm
+                .map_or_else(|| "-".into(), |x| format!("{x:.2}")),
+            c.stance_slip_cm
+        );
+    }
+    println!("largest push survived (N·s, 0.1 s on the pelvis, cycle {}):", s.push_cycle);
+    print!("{:<18}", "phase");
+    for (d, _) in DIRECTIONS {
+        print!(" {d:>9}");
+    }
+    println!();
+    for p in PushPhase::ALL {
+        print!("{:<18}", p.name());
+        for (d, _) in DIRECTIONS {
+            let x = r
+                .pushes
+                .iter()
+                .find(|t| t.phase == p && t.direction == d)
+                .map(|t| {
+                    if t.fell_ns.is_none() {
+                        format!("≥{:.1}", t.survived_ns)
+                    } else {
+                        format!("{:.1}", t.survived_ns)
+                    }
+                })
+                .unwrap_or_default();
+            print!(" {x:>9}");
+        }
+        println!();
+    }
+    eprintln!(
+        "{} walks in {elapsed:.1} s ({}); wrote {}",
+        r.cases_run,
+        if a.serial { "serial" } else { "parallel" },
+        path.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,176 @@
+//! The report's steady-walking section: each subject's periodicity gap (`summary.json`), its many-cycle walk
+//! (`walk.json` of `gait walk`: CoM drift per cycle) and its robustness (`robustness.json` of
+//! `gait robustness`: the sweep table and the survival map of the pushes). Left out when no subject has any.
+
+use gait_validate::robustness::{DIRECTIONS, RobustnessReport};
+use gait_validate::walk::{PushPhase, WalkReport};
+
+use super::{Section, SubjectInput, Table};
+
+fn read<T: serde::de::DeserializeOwned>(s: &SubjectInput, name: &str) -> Option<T> {
+    let text = std::fs::read_to_string(s.dir.join(name)).ok()?;
+    serde_json::from_str(&text).ok()
+}
+
+fn f(x: f64, p: usize) -> String {
+    format!("{x:.p$}")
+}
+
+fn o(x: Option<f64>, p: usize) -> String {
+    x.map_or_else(|| "n/a".into(), |x| f(x, p))
+}
+
+/// The section, if any subject has a periodicity gap, a `walk.json` or a `robustness.json`.
+pub fn section(subjects: &[SubjectInput]) -> Option<Section> {
+    let mut tables = Vec::new();
+    let mut paragraphs = Vec::new();
+    let gaps: Vec<Vec<String>> = subjects
+        .iter()
+        .filter_map(|s| {
+            let g = s.summary.periodicity.as_ref()?;
+            Some(vec![
+                s.name.clone(),
+                if g.periodic { "yes" } else { "no" }.into(),
+                f(g.stride_m, 3),
+                f(g.joint_angle_deg, 3),
+                f(g.joint_rate, 4),
+                f(g.base_height_mm, 2),
+                f(g.base_sideways_mm, 2),
+                f(g.base_orientation_deg, 3),
+            ])
+        })
+        .collect();
+    if !gaps.is_empty() {
+        paragraphs.push(
+            "Periodicity gap (`summary.json`): the cycle's final state against its initial state moved one \
+             stride ahead; targets: joint angles ≤ 0.1°, rates ≤ 0.01 rad/s, base height ≤ 1 mm."
+                .into(),
+        );
+        tables.push(Table {
+            header: [
+                "Subject",
+                "Periodic",
+                "Stride (m)",
+                "Joint angle (deg)",
+                "Joint rate (rad/s)",
+                "Base height (mm)",
+                "Base sideways (mm)",
+                "Base orientation (deg)",
+            ]
+            .map(String::from)
+            .to_vec(),
+            rows: gaps,
+        });
+    }
+    let walks: Vec<(String, WalkReport)> = subjects
+        .iter()
+        .filter_map(|s| Some((s.name.clone(), read::<WalkReport>(s, "walk.json")?)))
+        .collect();
+    if !walks.is_empty() {
+        let most = walks.iter().map(|(_, w)| w.per_cycle.len()).max().unwrap_or(0);
+        paragraphs.push(
+            "Many-cycle walks (`walk.json` of `gait walk`, MuJoCo's soft floor, the plan's feedback gains): CoM \
+             RMS drift against the chained plan per cycle (cm), and the walk's outcome."
+                .into(),
+        );
+        let mut header = vec![
+            "Subject".to_string(),
+            "Cycles".into(),
+            "Fell at (s)".into(),
+            "Distance (m)".into(),
+        ];
+        header.extend((1..=most).map(|c| format!("CoM {c}")));
+        let rows = walks
+            .iter()
+            .map(|(n, w)| {
+                let mut r = vec![
+                    n.clone(),
+                    format!("{}/{}", w.completed_cycles, w.cycles),
+                    o(w.fall_time, 2),
+                    f(w.distance_m, 2),
+                ];
+                r.extend((0..most).map(|i| {
+                    w.per_cycle
+                        .get(i)
+                        .map_or_else(String::new, |c| f(c.com_rms_cm, 2))
+                }));
+                r
+            })
+            .collect();
+        tables.push(Table { header, rows });
+    }
+    let robust: Vec<(String, RobustnessReport)> = subjects
+        .iter()
+        .filter_map(|s| Some((s.name.clone(), read::<RobustnessReport>(s, "robustness.json")?)))
+        .collect();
+    for (name, r) in &robust {
+        paragraphs.push(format!(
+            "{name}: robustness sweep (`robustness.json`, {} walks; each case {} cycles) and the largest push \
+             survived per phase and direction (N·s over 0.1 s on the pelvis in cycle {} of {}, bisection to \
+             {:.2} N·s; ≥ means the bisection's upper end was survived).",
+            r.cases_run,
+            r.settings.cycles,
+            r.settings.push_cycle,
+            r.settings.push_cycles,
+            r.settings.push_max_ns / f64::powi(2.0, r.settings.bisection_steps as i32)
+        ));
+        tables.push(Table {
+            header: [
+                "Case",
+                "Survived",
+                "Cycles",
+                "Worst CoM RMS (cm)",
+                "Landing (cm)",
+                "Slip (cm)",
+            ]
+            .map(String::from)
+            .to_vec(),
+            rows: r
+                .sweep
+                .iter()
+                .map(|c| {
+                    vec![
+                        c.name.clone(),
+                        if c.survived {
+                            "yes".into()
+                        } else {
+                            format!("fell at {}", o(c.fall_time, 2))
+                        },
+                        c.completed_cycles.to_string(),
+                        f(c.worst_com_rms_cm, 2),
+                        o(c.landing_max_cm, 2),
+                        f(c.stance_slip_cm, 2),
+                    ]
+                })
+                .collect(),
+        });
+        let mut header = vec!["Phase".to_string()];
+        header.extend(DIRECTIONS.iter().map(|(d, _)| d.to_string()));
+        let rows = PushPhase::ALL
+            .iter()
+            .map(|p| {
+                let mut row = vec![p.name().to_string()];
+                row.extend(DIRECTIONS.iter().map(|(d, _)| {
+                    r.pushes
+                        .iter()
+                        .find(|t| t.phase == *p && t.direction == *d)
+                        .map_or_else(String::new, |t| {
+                            let mark = if t.fell_ns.is_none() { "≥ " } else { "" };
+                            format!("{mark}{:.1}", t.survived_ns)
+                        })
+                }));
+                row
+            })
+            .collect();
+        tables.push(Table { header, rows });
+    }
+    if tables.is_empty() {
+        return None;
+    }
+    Some(Section {
+        title: "Steady walking".into(),
+        paragraphs,
+        tables,
+        figures: Vec::new(),
+    })
+}

@@ -1,0 +1,101 @@
+//! The steady-walking guard: s01's physical (periodic) plan walked for 3 cycles in MuJoCo with the gains, one
+//! push of 10 N·s forward at right mid-stance in cycle 2 (`gait walk`). No fall, every cycle completed, and the
+//! per-cycle CoM drift, landing error and stance slip under the ceilings of `tests/data/walk_guard.limits.json`
+//! (about 1.3× the measured values; update them only on purpose, saying why). No timing is asserted.
+
+mod common;
+
+use common::{gait, repo, stderr, stdout};
+use serde_json::Value;
+
+fn read_json(p: &std::path::Path) -> Value {
+    serde_json::from_str(
+        &std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display())),
+    )
+    .unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+#[test]
+fn s01_walks_three_cycles_through_a_forward_push_at_right_mid_stance() {
+    let limits = read_json(&repo().join("tests/data/walk_guard.limits.json"));
+    let lim = |k: &str| {
+        limits[k]
+            .as_f64()
+            .unwrap_or_else(|| panic!("walk_guard.limits.json: no number '{k}'"))
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("s01");
+    let o = gait(
+        &[
+            "optimize",
+            "--subject",
+            "models/subjects/s01.toml",
+            "--preset",
+            "physical",
+            "--out",
+            out.to_str().unwrap(),
+            "-q",
+        ],
+        &repo(),
+    );
+    assert!(o.status.success(), "s01 must converge: {}", stderr(&o));
+    let s = read_json(&out.join("summary.json"));
+    let gap = &s["periodicity"];
+    assert_eq!(gap["periodic"], true, "{gap}");
+    let o = gait(
+        &[
+            "walk",
+            out.to_str().unwrap(),
+            "--cycles",
+            "3",
+            "--push-ns",
+            "10",
+            "--push-dir-deg",
+            "0",
+            "--push-phase",
+            "mid_stance_r",
+            "--push-cycle",
+            "2",
+        ],
+        &repo(),
+    );
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "gait walk:\n{}\n{}",
+        stdout(&o),
+        stderr(&o)
+    );
+    let w = read_json(&out.join("walk.json"));
+    assert_eq!(w["fell"], false, "fell at {}", w["fall_time"]);
+    assert_eq!(w["completed_cycles"], 3);
+    assert_eq!(w["disturbance"]["push"][0]["impulse_ns"], 10.0);
+    let cycles = w["per_cycle"].as_array().unwrap();
+    assert_eq!(cycles.len(), 3);
+    for c in cycles {
+        let n = c["cycle"].as_u64().unwrap();
+        let f = |k: &str| c[k].as_f64().unwrap_or(f64::NAN);
+        assert!(
+            f("com_rms_cm") <= lim("com_rms_cm"),
+            "cycle {n}: CoM RMS {} cm > {}",
+            f("com_rms_cm"),
+            lim("com_rms_cm")
+        );
+        assert!(
+            f("landing_max_cm") <= lim("landing_max_cm"),
+            "cycle {n}: landing {} cm > {}",
+            f("landing_max_cm"),
+            lim("landing_max_cm")
+        );
+        assert!(
+            f("stance_slip_cm") <= lim("stance_slip_cm"),
+            "cycle {n}: slip {} cm > {}",
+            f("stance_slip_cm"),
+            lim("stance_slip_cm")
+        );
+    }
+    // walk.csv: a header and one row per node reached.
+    let csv = std::fs::read_to_string(out.join("walk.csv")).unwrap();
+    let nodes = s["nodes"].as_u64().unwrap() as usize;
+    assert_eq!(csv.lines().count(), 1 + 3 * nodes + 1);
+}

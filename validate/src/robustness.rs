@@ -1,0 +1,281 @@
+//! `gait robustness`: the steady-walking sweep (each disturbance axis of [`Disturbance`] alone, walked for
+//! many cycles) and, per direction and phase, the largest push survived, found by bisection. Cases are
+//! independent walks: run in parallel (rayon) or serially, the report is the same bytes (no timings in it).
+
+use crate::config::ValidationConfig;
+use crate::error::ValidateError;
+use crate::plan::Plan;
+use crate::walk::{Disturbance, Push, PushPhase, WalkReport, walk};
+use gait_mjcf::MujocoConfig;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// The sweep's settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SweepSettings {
+    /// Cycles of each sweep case.
+    pub cycles: usize,
+    /// Cycles of each push walk (the push in cycle `push_cycle`).
+    pub push_cycles: usize,
+    /// The cycle pushed (1-based).
+    pub push_cycle: usize,
+    /// Upper end of the bisection (N·s).
+    pub push_max_ns: f64,
+    /// Bisection steps (the bracket shrinks to `push_max_ns / 2^steps`).
+    pub bisection_steps: usize,
+    /// Seed of the torque-noise case.
+    pub seed: u64,
+}
+
+impl Default for SweepSettings {
+    fn default() -> Self {
+        SweepSettings {
+            cycles: 10,
+            push_cycles: 4,
+            push_cycle: 2,
+            push_max_ns: 40.0,
+            bisection_steps: 6,
+            seed: 1,
+        }
+    }
+}
+
+/// The push directions of the bisection: name and angle in the walking frame (degrees).
+pub const DIRECTIONS: [(&str, f64); 4] = [
+    ("forward", 0.0),
+    ("backward", 180.0),
+    ("left", 90.0),
+    ("right", -90.0),
+];
+
+/// The sweep's cases: each axis of the targets alone (a name and its disturbance). Floor steps under one
+/// foot and a tilted floor are not modelled yet.
+pub fn sweep_cases(seed: u64) -> Vec<(String, Disturbance)> {
+    let d = Disturbance::default;
+    let mut out = vec![("nominal".to_string(), d())];
+    for x in [0.005, -0.005] {
+        out.push((
+            format!("floor {:+.0} mm", x * 1e3),
+            Disturbance {
+                floor_offset_m: x,
+                ..d()
+            },
+        ));
+    }
+    out.push((
+        "friction 0.5".into(),
+        Disturbance {
+            friction: Some(0.5),
+            ..d()
+        },
+    ));
+    for tc in [0.004, 0.01, 0.02] {
+        out.push((
+            format!("time constant {:.0} ms", tc * 1e3),
+            Disturbance {
+                time_constant: Some(tc),
+                ..d()
+            },
+        ));
+    }
+    for s in [0.9, 1.1] {
+        out.push((
+            format!("mass × {s}"),
+            Disturbance {
+                mass_scale: s,
+                ..d()
+            },
+        ));
+    }
+    out.push((
+        "torque noise 5 %".into(),
+        Disturbance {
+            torque_noise: 0.05,
+            seed,
+            ..d()
+        },
+    ));
+    out.push((
+        "delay 1 step".into(),
+        Disturbance {
+            delay_steps: 1,
+            ..d()
+        },
+    ));
+    out
+}
+
+/// One sweep case's outcome.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CaseResult {
+    /// The case.
+    pub name: String,
+    /// Walked every cycle without a fall.
+    pub survived: bool,
+    /// Cycles completed.
+    pub completed_cycles: usize,
+    /// When it fell (s).
+    pub fall_time: Option<f64>,
+    /// Largest per-cycle CoM RMS drift (cm).
+    pub worst_com_rms_cm: f64,
+    /// Largest landing error of any cycle (cm).
+    pub landing_max_cm: Option<f64>,
+    /// Largest stance slip of any cycle (cm).
+    pub stance_slip_cm: f64,
+    /// The disturbance.
+    pub disturbance: Disturbance,
+}
+
+impl CaseResult {
+    fn of(name: &str, d: &Disturbance, w: &WalkReport) -> CaseResult {
+        CaseResult {
+            name: name.into(),
+            survived: !w.fell,
+            completed_cycles: w.completed_cycles,
+            fall_time: w.fall_time,
+            worst_com_rms_cm: w.worst_com_rms_cm,
+            landing_max_cm: w
+                .per_cycle
+                .iter()
+                .filter_map(|c| c.landing_max_cm)
+                .reduce(f64::max),
+            stance_slip_cm: w
+                .per_cycle
+                .iter()
+                .map(|c| c.stance_slip_cm)
+                .fold(0.0, f64::max),
+            disturbance: d.clone(),
+        }
+    }
+}
+
+/// The bisection of one direction and phase.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PushThreshold {
+    /// The phase.
+    pub phase: PushPhase,
+    /// The direction's name.
+    pub direction: String,
+    /// Its angle (degrees, walking frame).
+    pub direction_deg: f64,
+    /// The largest push survived (N·s).
+    pub survived_ns: f64,
+    /// The smallest push that fell (N·s); none if `push_max_ns` was survived.
+    pub fell_ns: Option<f64>,
+    /// Every push tried, in order: size (N·s) and whether it was survived.
+    pub tries: Vec<(f64, bool)>,
+}
+
+/// `robustness.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RobustnessReport {
+    /// The settings.
+    pub settings: SweepSettings,
+    /// Walks run.
+    pub cases_run: usize,
+    /// The sweep.
+    pub sweep: Vec<CaseResult>,
+    /// The push thresholds, by phase then direction.
+    pub pushes: Vec<PushThreshold>,
+}
+
+fn push_walk(
+    plan: &Plan,
+    vcfg: &ValidationConfig,
+    mcfg: &MujocoConfig,
+    s: &SweepSettings,
+    phase: PushPhase,
+    deg: f64,
+    size: f64,
+) -> Result<bool, ValidateError> {
+    let d = Disturbance {
+        push: vec![Push {
+            impulse_ns: size,
+            direction_deg: deg,
+            time: None,
+            phase: Some(phase),
+            cycle: s.push_cycle,
+        }],
+        ..Disturbance::default()
+    };
+    let m = d.check("robustness", mcfg)?;
+    Ok(!walk(plan, s.push_cycles, vcfg, &m, &d)?.report.fell)
+}
+
+fn bisect(
+    plan: &Plan,
+    vcfg: &ValidationConfig,
+    mcfg: &MujocoConfig,
+    s: &SweepSettings,
+    phase: PushPhase,
+    (name, deg): (&str, f64),
+) -> Result<PushThreshold, ValidateError> {
+    let mut tries = Vec::new();
+    let (mut lo, mut hi) = (0.0, s.push_max_ns);
+    let top = push_walk(plan, vcfg, mcfg, s, phase, deg, hi)?;
+    tries.push((hi, top));
+    let fell_ns = if top {
+        lo = hi;
+        None
+    } else {
+        for _ in 0..s.bisection_steps {
+            let mid = 0.5 * (lo + hi);
+            let ok = push_walk(plan, vcfg, mcfg, s, phase, deg, mid)?;
+            tries.push((mid, ok));
+            if ok {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        Some(hi)
+    };
+    Ok(PushThreshold {
+        phase,
+        direction: name.into(),
+        direction_deg: deg,
+        survived_ns: lo,
+        fell_ns,
+        tries,
+    })
+}
+
+/// Runs the sweep and the push bisections of `plan`; `parallel` spreads the cases over rayon's threads.
+pub fn robustness(
+    plan: &Plan,
+    vcfg: &ValidationConfig,
+    mcfg: &MujocoConfig,
+    s: &SweepSettings,
+    parallel: bool,
+) -> Result<RobustnessReport, ValidateError> {
+    let cases = sweep_cases(s.seed);
+    let run_case = |(name, d): &(String, Disturbance)| -> Result<CaseResult, ValidateError> {
+        let m = d.check(name, mcfg)?;
+        let w = walk(plan, s.cycles, vcfg, &m, d)?;
+        Ok(CaseResult::of(name, d, &w.report))
+    };
+    let jobs: Vec<(PushPhase, (&str, f64))> = PushPhase::ALL
+        .iter()
+        .flat_map(|&p| DIRECTIONS.iter().map(move |&d| (p, d)))
+        .collect();
+    let run_push = |&(p, d): &(PushPhase, (&str, f64))| bisect(plan, vcfg, mcfg, s, p, d);
+    let (sweep, pushes): (Vec<CaseResult>, Vec<PushThreshold>) = if parallel {
+        let (a, b) = rayon::join(
+            || cases.par_iter().map(run_case).collect::<Result<Vec<_>, _>>(),
+            || jobs.par_iter().map(run_push).collect::<Result<Vec<_>, _>>(),
+        );
+        (a?, b?)
+    } else {
+        (
+            cases.iter().map(run_case).collect::<Result<Vec<_>, _>>()?,
+            jobs.iter().map(run_push).collect::<Result<Vec<_>, _>>()?,
+        )
+    };
+    let cases_run = sweep.len() + pushes.iter().map(|p| p.tries.len()).sum::<usize>();
+    Ok(RobustnessReport {
+        settings: s.clone(),
+        cases_run,
+        sweep,
+        pushes,
+    })
+}
