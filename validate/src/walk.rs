@@ -32,6 +32,9 @@ use std::path::Path;
 /// How long a push acts (s).
 pub const PUSH_DURATION: f64 = 0.1;
 
+/// The body pushed: the model's root (the free flyer's body).
+pub const PELVIS: &str = "pelvis";
+
 /// A gait event a push can be timed at, within a cycle of the plan (from its contacts).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -636,10 +639,11 @@ pub fn walk(
         })
         .collect();
     let nj = chained.traj.joint_names.len();
+    let pelvis = sim.mj.id(crate::mujoco::ObjKind::Body, PELVIS)?;
     let mut hook = Perturber {
         plan: &chained,
         pushes,
-        pelvis: 1,
+        pelvis,
         noise: dist.torque_noise,
         rng: rand_chacha::ChaCha8Rng::seed_from_u64(dist.seed),
         node_noise: DVector::zeros(nj),
