@@ -137,7 +137,6 @@ fn the_periodic_terms_derivatives_match_finite_differences() {
     let (nq, nv) = (m.nq, m.nv);
     let n = on.guess_xs.len() - 1;
     let x = on.guess_xs[n].clone();
-    let _ = &mut off;
     // Cost of the terminal node at x (its data is evaluated by calc on the whole problem).
     let terminal_cost = |gp: &mut GaitProblem, x: &DVector<f64>| -> (f64, DVector<f64>) {
         let model = gp.problem.terminal.clone();

@@ -638,29 +638,31 @@ pub fn walk(
             (start, [f * a.cos(), f * a.sin()])
         })
         .collect();
-    let nj = chained.traj.joint_names.len();
-    let pelvis = sim.mj.id(crate::mujoco::ObjKind::Body, PELVIS)?;
-    let mut hook = Perturber {
-        plan: &chained,
-        pushes,
-        pelvis,
-        noise: dist.torque_noise,
-        rng: rand_chacha::ChaCha8Rng::seed_from_u64(dist.seed),
-        node_noise: DVector::zeros(nj),
-        noise_node: None,
-        delay: dist.delay_steps,
-        history: vec![DVector::zeros(nj); dist.delay_steps + 1],
-        head: 0,
-        filled: 0,
+    let rec = {
+        let nj = chained.traj.joint_names.len();
+        let pelvis = sim.mj.id(crate::mujoco::ObjKind::Body, PELVIS)?;
+        let mut hook = Perturber {
+            plan: &chained,
+            pushes,
+            pelvis,
+            noise: dist.torque_noise,
+            rng: rand_chacha::ChaCha8Rng::seed_from_u64(dist.seed),
+            node_noise: DVector::zeros(nj),
+            noise_node: None,
+            delay: dist.delay_steps,
+            history: vec![DVector::zeros(nj); dist.delay_steps + 1],
+            head: 0,
+            filled: 0,
+        };
+        replay_hooked(
+            &chained,
+            &sim,
+            &Control::ClosedLoop,
+            vcfg,
+            AppliedForces::None,
+            &mut hook,
+        )?
     };
-    let rec = replay_hooked(
-        &chained,
-        &sim,
-        &Control::ClosedLoop,
-        vcfg,
-        AppliedForces::None,
-        &mut hook,
-    )?;
     let floor = mcfg_dist.floor.height;
     let weight = plan.model.total_mass() * plan.model.gravity.linear.norm();
     let mut per_cycle = Vec::with_capacity(cycles);
