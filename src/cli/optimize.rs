@@ -361,9 +361,14 @@ fn solve_one(
         &format!("{} {} gait (gaitopt)", subject.id, config.preset),
     )?;
     let problem_json = gp.describe("model.urdf", &solver.settings, config.solver);
-    let gains = Gains {
+    let mut gains = Gains {
         k: solver.gains.clone(),
     };
+    // A periodic cycle is walked as an endless chain (`gait walk`): the gains of that chain, not of one cycle
+    // that ends (gait_optimizer::solvers::periodic).
+    if config.periodic {
+        gains.k = gait_optimizer::solvers::periodic::periodic_gains(&mut gp.problem, &xs, &us, 50, 1e-6)?.gains;
+    }
     let t = &result.timings;
     let summary = Summary {
         subject: subject.id.clone(),

@@ -4,6 +4,7 @@
 pub mod boxqp;
 mod fddp;
 pub mod observers;
+pub mod periodic;
 
 pub use fddp::Solver;
 
