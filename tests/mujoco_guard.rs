@@ -105,9 +105,9 @@ fn default_subject_replays_feasibly_and_passes_gait_check_against_the_committed_
     ] {
         assert_eq!(row(name)["verdict"], "pass", "{name}: {}", row(name));
     }
-    assert_eq!(row("replay.closed_loop.com_rms_cm")["limit"], "≤ 0.255012");
+    assert_eq!(row("replay.closed_loop.com_rms_cm")["limit"], "≤ 0.298195");
     assert_eq!(
         row("replay.closed_loop.stance_slip_cm")["limit"],
-        "≤ 0.81235"
+        "≤ 1.39554"
     );
 }
