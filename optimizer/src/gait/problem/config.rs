@@ -193,10 +193,6 @@ pub struct ProblemConfig {
     /// The initial state stays fixed (the trial's, put on its contacts): FDDP's shooting problem has a fixed
     /// `x0`, and keeping it anchors the cycle to the trial the plan is compared with.
     pub periodic: bool,
-    /// Where the cycle starts, as a fraction of the way from the trial's initial joint angles and rates towards
-    /// its end-of-cycle posture (the last phase's target; 0: the trial's start). The trial is not periodic: with
-    /// the start fixed at 0 a periodic cycle has to travel the whole difference inside the cycle.
-    pub periodic_start: f64,
     /// Cost weights.
     pub weights: Weights,
     /// Solver: `box_fddp` (torque limits) or `fddp`.
@@ -397,13 +393,6 @@ impl ProblemConfig {
                 "velocity_limit",
                 self.velocity_limit.to_string(),
                 "must be positive",
-            ));
-        }
-        if !(self.periodic_start >= 0.0 && self.periodic_start <= 1.0) {
-            return Err(bad(
-                "periodic_start",
-                self.periodic_start.to_string(),
-                "must be in [0, 1]",
             ));
         }
         if !(self.th_stop > 0.0 && self.th_stop.is_finite()) {

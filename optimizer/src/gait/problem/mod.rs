@@ -246,14 +246,6 @@ pub fn build_gait_problem(
         })
         .collect();
     let mut q0 = to.q(&pattern.initial.q);
-    let end = &pattern.phases[pattern.phases.len() - 1].target;
-    let start = config.periodic_start;
-    if start > 0.0 {
-        let qe = to.q(&end.q);
-        for j in 7..m.nq {
-            q0[j] += start * (qe[j] - q0[j]);
-        }
-    }
     fit_base(m, &mut data, &mut q0, &pattern_contacts[0]);
     let phase_contacts = contact_references(m, &mut data, &q0, &pattern_contacts);
     // The pattern's posture, played on another body, leaves its stance sole a few degrees off flat: make x0
@@ -261,12 +253,6 @@ pub fn build_gait_problem(
     // inelastic impulse on those contacts (left moving, the Baumgarte damping alone lets the flat foot roll 5°
     // and its toe sink 1 cm).
     let mut v0 = to.v(&pattern.initial.v);
-    if let (true, Some(ve)) = (start > 0.0, end.v.as_ref()) {
-        let ve = to.v(ve);
-        for j in 6..m.nv {
-            v0[j] += start * (ve[j] - v0[j]);
-        }
-    }
     let q0_pattern = q0.clone();
     make_consistent(m, &mut data, &mut q0, &mut v0, &phase_contacts[0], true);
     let mut knot_fits = vec![KnotFit::new(
