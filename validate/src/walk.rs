@@ -5,10 +5,9 @@
 //! **Chaining.** Cycle `c` (0-based) is the plan with its base, CoM, foot points and contact placements moved
 //! `c × stride` along x and its times `c × T` later; each cycle's terminal node is dropped for the next cycle's
 //! first node, so the chained plan has `cycles × N + 1` nodes, gains and torques repeated. The stride is the
-//! plan's own base advance `x_N − x_0`: for a periodic plan it is the cycle's stride to within its gap. The
-//! periodicity gap left (`x_0⁺ ⊖ x_N`, a few millimetres and tenths of a degree) is spread evenly over each
-//! cycle's states, CoM and foot points, so that the chain has no jump (a jump at each cycle's start upsets the
-//! gains more than the same offset spread over a second).
+//! plan's own base advance `x_N − x_0`: for a periodic plan it is the cycle's stride to within its gap. The gap
+//! is left as a small jump at each cycle's start: spreading it over the cycle moves the stance feet of the reference
+//! off their contacts, and that made every subject fall within two cycles (measured, docs/notes/walk.md).
 //!
 //! **Control.** The per-step control is the replay's control law (`Control::ClosedLoop`: `u = u* − K (x ⊖ x*)`
 //! every MuJoCo step from the measured state); disturbances act through a [`StepHook`] that changes the torques
@@ -25,7 +24,6 @@ use crate::plan::{Plan, side_of};
 use crate::replay::{AppliedForces, Control, RunRecord, StepHook, replay_hooked};
 use crate::sim::Sim;
 use gait_mjcf::MujocoConfig;
-use gait_optimizer::algorithms::configuration;
 use gait_optimizer::gait::trajectory::Gains;
 use nalgebra::DVector;
 use rand::SeedableRng;
@@ -315,41 +313,23 @@ pub fn chain(plan: &Plan, cycles: usize) -> Result<(Plan, f64), ValidateError> {
     out.com = Vec::with_capacity(total);
     out.feet = Vec::with_capacity(total);
     let mut gains = Vec::with_capacity(total - 1);
-    // The periodicity gap, spread evenly over the cycle so that the chain has no jump: node k of a cycle is
-    // moved by (k/N) (x_0⁺ ⊖ x_N), x_0⁺ the first node one stride ahead (the CoM and foot points likewise).
-    let model = &plan.model;
-    let mut q0s = tr.q[0].clone();
-    q0s[0] += stride;
-    let dq = configuration::difference(model, &tr.q[n], &q0s);
-    let dv = &tr.v[0] - &tr.v[n];
-    let mut dcom = tr.com[0] - tr.com[n];
-    dcom.x += stride;
-    let dfeet: Vec<_> = (0..4)
-        .map(|i| {
-            let mut d = tr.feet[0][i] - tr.feet[n][i];
-            d.x += stride;
-            d
-        })
-        .collect();
     for c in 0..cycles.max(1) {
         let last = c + 1 == cycles.max(1);
         let dx = c as f64 * stride;
         for k in 0..(if last { n + 1 } else { n }) {
-            let s = k as f64 / n as f64;
             out.time.push(tr.time[k] + c as f64 * period);
             out.phase.push(tr.phase[k]);
-            let mut q = configuration::integrate(model, &tr.q[k], &(&dq * s));
+            let mut q = tr.q[k].clone();
             q[0] += dx;
             out.q.push(q);
-            out.v.push(&tr.v[k] + &dv * s);
+            out.v.push(tr.v[k].clone());
             out.tau.push(tr.tau[k].clone());
             out.forces.push(tr.forces[k].clone());
-            let mut com = tr.com[k] + dcom * s;
+            let mut com = tr.com[k];
             com.x += dx;
             out.com.push(com);
             let mut feet = tr.feet[k];
-            for (i, p) in feet.iter_mut().enumerate() {
-                *p += dfeet[i] * s;
+            for p in feet.iter_mut() {
                 p.x += dx;
             }
             out.feet.push(feet);
@@ -833,31 +813,23 @@ mod tests {
         }
     }
 
-    /// Chaining a plan: `cycles × N + 1` nodes, each cycle's first node the plan's first moved one stride per
-    /// cycle, the gap spread so that the last node is the first moved `cycles` strides, the gains repeated.
+    /// Chaining a plan: `cycles × N + 1` nodes, each cycle's base and contact frames moved one stride, the
+    /// gains repeated.
     #[test]
-    fn chaining_moves_each_cycle_one_stride_without_a_jump() {
+    fn chaining_moves_each_cycle_one_stride() {
         let plan = crate::defect::tests::free_plan(0.01);
         let n = plan.nodes();
         let (c, stride) = chain(&plan, 3).unwrap();
         assert_eq!(c.nodes(), 3 * n);
         assert_eq!(c.gains.k.len(), 3 * n);
         assert!((stride - (plan.traj.q[n][0] - plan.traj.q[0][0])).abs() < 1e-15);
-        let nq = plan.traj.q[0].len();
-        let moved = |cyc: usize| {
-            let mut q = plan.traj.q[0].clone();
-            q[0] += cyc as f64 * stride;
-            q
-        };
-        for cyc in 0..=3 {
-            let i = cyc * n;
-            let d = configuration::difference(&plan.model, &moved(cyc), &c.traj.q[i]);
-            assert!(d.amax() < 1e-9, "cycle {cyc}: {}", d.amax());
-            assert!((&c.traj.v[i] - &plan.traj.v[0]).amax() < 1e-12);
-            assert!(c.traj.q[i].rows(0, nq).iter().all(|x| x.is_finite()));
-            if cyc < 3 {
-                assert_eq!(c.gains.k[i], plan.gains.k[0]);
-                for (f, g) in c.frames[i].iter().zip(&plan.frames[0]) {
+        for cyc in 0..3 {
+            for k in 0..n {
+                let i = cyc * n + k;
+                assert!((c.traj.q[i][0] - plan.traj.q[k][0] - cyc as f64 * stride).abs() < 1e-12);
+                assert_eq!(c.traj.q[i].rows(1, plan.traj.q[k].len() - 1), plan.traj.q[k].rows(1, plan.traj.q[k].len() - 1));
+                assert_eq!(c.gains.k[i], plan.gains.k[k]);
+                for (f, g) in c.frames[i].iter().zip(&plan.frames[k]) {
                     assert!((f.0.x - g.0.x - cyc as f64 * stride).abs() < 1e-9);
                     assert!((f.0.y - g.0.y).abs() < 1e-9 && (f.0.z - g.0.z).abs() < 1e-9);
                 }
