@@ -98,11 +98,7 @@ fn the_periodicity_gap_reads_the_offsets_back() {
     // A knee 0.5° off, a rate 0.02 rad/s off, the base 3 mm high and 2 mm to the left.
     let mut dx = DVector::zeros(nv);
     dx[6 + 3] = 0.5f64.to_radians();
-    let q = configuration::integrate(
-        m,
-        &gp.periodic_target.rows(0, nq).into_owned(),
-        &dx,
-    );
+    let q = configuration::integrate(m, &gp.periodic_target.rows(0, nq).into_owned(), &dx);
     xs[n].rows_mut(0, nq).copy_from(&q);
     xs[n][2] += 0.003;
     xs[n][1] += 0.002;
@@ -172,7 +168,11 @@ fn the_periodic_terms_derivatives_match_finite_differences() {
         let step = |s: f64| {
             let mut dx = DVector::zeros(2 * nv);
             dx[i] = s;
-            let q = configuration::integrate(&m, &x.rows(0, nq).into_owned(), &dx.rows(0, nv).into_owned());
+            let q = configuration::integrate(
+                &m,
+                &x.rows(0, nq).into_owned(),
+                &dx.rows(0, nv).into_owned(),
+            );
             let mut y = x.clone();
             y.rows_mut(0, nq).copy_from(&q);
             for j in 0..nv {

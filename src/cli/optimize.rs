@@ -367,7 +367,9 @@ fn solve_one(
     // A periodic cycle is walked as an endless chain (`gait walk`): the gains of that chain, not of one cycle
     // that ends (gait_optimizer::solvers::periodic).
     if config.periodic {
-        gains.k = gait_optimizer::solvers::periodic::periodic_gains(&mut gp.problem, &xs, &us, 50, 1e-6)?.gains;
+        gains.k =
+            gait_optimizer::solvers::periodic::periodic_gains(&mut gp.problem, &xs, &us, 50, 1e-6)?
+                .gains;
     }
     let t = &result.timings;
     let summary = Summary {

@@ -49,7 +49,8 @@ pub struct RobustnessArgs {
 
 /// Runs `gait robustness`.
 pub fn run(a: RobustnessArgs) -> Result<()> {
-    let bad = |flag: &str, v: String, why: &str| super::exit::bad_input(format!("{flag} {v}: {why}"));
+    let bad =
+        |flag: &str, v: String, why: &str| super::exit::bad_input(format!("{flag} {v}: {why}"));
     if a.cycles == 0 || a.cycles > 1000 {
         return Err(bad("--cycles", a.cycles.to_string(), "must be in 1..=1000"));
     }
@@ -61,7 +62,11 @@ pub fn run(a: RobustnessArgs) -> Result<()> {
         ));
     }
     if !(a.push_max > 0.0 && a.push_max.is_finite()) {
-        return Err(bad("--push-max", a.push_max.to_string(), "must be positive"));
+        return Err(bad(
+            "--push-max",
+            a.push_max.to_string(),
+            "must be positive",
+        ));
     }
     if a.steps > 20 {
         return Err(bad("--steps", a.steps.to_string(), "at most 20"));
@@ -101,7 +106,10 @@ pub fn run(a: RobustnessArgs) -> Result<()> {
             c.stance_slip_cm
         );
     }
-    println!("largest push survived (N·s, 0.1 s on the pelvis, cycle {}):", s.push_cycle);
+    println!(
+        "largest push survived (N·s, 0.1 s on the pelvis, cycle {}):",
+        s.push_cycle
+    );
     print!("{:<18}", "phase");
     for (d, _) in DIRECTIONS {
         print!(" {d:>9}");

@@ -77,7 +77,11 @@ impl DisturbanceArgs {
             d.push.push(Push {
                 impulse_ns: i,
                 direction_deg: self.push_dir_deg,
-                time: if phase.is_some() { None } else { self.push_time },
+                time: if phase.is_some() {
+                    None
+                } else {
+                    self.push_time
+                },
                 phase,
                 cycle: self.push_cycle,
             });

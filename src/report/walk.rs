@@ -67,7 +67,11 @@ pub fn section(subjects: &[SubjectInput]) -> Option<Section> {
         .filter_map(|s| Some((s.name.clone(), read::<WalkReport>(s, "walk.json")?)))
         .collect();
     if !walks.is_empty() {
-        let most = walks.iter().map(|(_, w)| w.per_cycle.len()).max().unwrap_or(0);
+        let most = walks
+            .iter()
+            .map(|(_, w)| w.per_cycle.len())
+            .max()
+            .unwrap_or(0);
         paragraphs.push(
             "Many-cycle walks (`walk.json` of `gait walk`, MuJoCo's soft floor, the plan's feedback gains): CoM \
              RMS drift against the chained plan per cycle (cm), and the walk's outcome."
@@ -101,7 +105,12 @@ pub fn section(subjects: &[SubjectInput]) -> Option<Section> {
     }
     let robust: Vec<(String, RobustnessReport)> = subjects
         .iter()
-        .filter_map(|s| Some((s.name.clone(), read::<RobustnessReport>(s, "robustness.json")?)))
+        .filter_map(|s| {
+            Some((
+                s.name.clone(),
+                read::<RobustnessReport>(s, "robustness.json")?,
+            ))
+        })
         .collect();
     for (name, r) in &robust {
         paragraphs.push(format!(

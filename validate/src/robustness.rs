@@ -261,8 +261,17 @@ pub fn robustness(
     let run_push = |&(p, d): &(PushPhase, (&str, f64))| bisect(plan, vcfg, mcfg, s, p, d);
     let (sweep, pushes): (Vec<CaseResult>, Vec<PushThreshold>) = if parallel {
         let (a, b) = rayon::join(
-            || cases.par_iter().map(&run_case).collect::<Result<Vec<_>, _>>(),
-            || jobs.par_iter().map(&run_push).collect::<Result<Vec<_>, _>>(),
+            || {
+                cases
+                    .par_iter()
+                    .map(&run_case)
+                    .collect::<Result<Vec<_>, _>>()
+            },
+            || {
+                jobs.par_iter()
+                    .map(&run_push)
+                    .collect::<Result<Vec<_>, _>>()
+            },
         );
         (a?, b?)
     } else {

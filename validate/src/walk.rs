@@ -26,8 +26,8 @@ use crate::sim::Sim;
 use gait_mjcf::MujocoConfig;
 use gait_optimizer::gait::trajectory::Gains;
 use nalgebra::DVector;
-use rand::SeedableRng;
 use rand::Rng;
+use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -172,12 +172,17 @@ impl Disturbance {
 
     /// [`Disturbance::load`] from the text of `file`.
     pub fn from_toml_str(text: &str, file: &str) -> Result<Disturbance, ValidateError> {
-        let table: toml::Table = toml::from_str(text)
-            .map_err(|e| bad(file, "", String::new(), e.message()))?;
+        let table: toml::Table =
+            toml::from_str(text).map_err(|e| bad(file, "", String::new(), e.message()))?;
         let inner = match table.get("disturbance") {
             Some(toml::Value::Table(t)) => t.clone(),
             Some(_) => {
-                return Err(bad(file, "", String::new(), "[disturbance] must be a table"));
+                return Err(bad(
+                    file,
+                    "",
+                    String::new(),
+                    "[disturbance] must be a table",
+                ));
             }
             None => table,
         };
@@ -211,11 +216,21 @@ impl Disturbance {
             match (p.time, p.phase) {
                 (Some(t), None) if t >= 0.0 && t.is_finite() => {}
                 (Some(t), None) => {
-                    return Err(bad(file, &f("time"), t.to_string(), "must be finite and ≥ 0"));
+                    return Err(bad(
+                        file,
+                        &f("time"),
+                        t.to_string(),
+                        "must be finite and ≥ 0",
+                    ));
                 }
                 (None, Some(_)) if p.cycle >= 1 => {}
                 (None, Some(_)) => {
-                    return Err(bad(file, &f("cycle"), p.cycle.to_string(), "cycles count from 1"));
+                    return Err(bad(
+                        file,
+                        &f("cycle"),
+                        p.cycle.to_string(),
+                        "cycles count from 1",
+                    ));
                 }
                 _ => {
                     return Err(bad(
@@ -269,7 +284,12 @@ impl Disturbance {
         }
         if let Some(tc) = self.time_constant {
             if !(tc > 0.0 && tc.is_finite()) {
-                return Err(bad(file, "time_constant", tc.to_string(), "must be positive"));
+                return Err(bad(
+                    file,
+                    "time_constant",
+                    tc.to_string(),
+                    "must be positive",
+                ));
             }
             if tc < 2.0 * m.timestep {
                 return Err(bad(
@@ -695,11 +715,9 @@ pub fn walk(
             let mut acc = (0.0, 0.0, 0usize);
             for (i, s) in sr.samples.iter().enumerate() {
                 let k = (a + i).min(tr.len() - 2);
-                let on = tr
-                    .contact_frames
-                    .iter()
-                    .enumerate()
-                    .any(|(ci, (name, _))| side_of(name) == Some(side) && chained.active(k, ci, active));
+                let on = tr.contact_frames.iter().enumerate().any(|(ci, (name, _))| {
+                    side_of(name) == Some(side) && chained.active(k, ci, active)
+                });
                 if on {
                     acc.0 += s.feet[point].x;
                     acc.1 += s.feet[point].y;
@@ -785,8 +803,14 @@ mod tests {
             time_constant: Some(0.003),
             ..Default::default()
         };
-        let e = d.check("d.toml", &MujocoConfig::default()).unwrap_err().to_string();
-        assert!(e.contains("d.toml") && e.contains("disturbance.time_constant") && e.contains("0.003"), "{e}");
+        let e = d
+            .check("d.toml", &MujocoConfig::default())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("d.toml") && e.contains("disturbance.time_constant") && e.contains("0.003"),
+            "{e}"
+        );
         let d = Disturbance {
             push: vec![Push {
                 impulse_ns: 5.0,
@@ -797,18 +821,42 @@ mod tests {
             }],
             ..Default::default()
         };
-        let e = d.check("d.toml", &MujocoConfig::default()).unwrap_err().to_string();
+        let e = d
+            .check("d.toml", &MujocoConfig::default())
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("push[0]") && e.contains("exactly one"), "{e}");
         let e = Disturbance::from_toml_str("[disturbance]\nslip = 1\n", "d.toml")
             .unwrap_err()
             .to_string();
         assert!(e.contains("d.toml") && e.contains("slip"), "{e}");
         for (d, field) in [
-            (Disturbance { mass_scale: 3.0, ..Default::default() }, "mass_scale"),
-            (Disturbance { torque_noise: -0.1, ..Default::default() }, "torque_noise"),
-            (Disturbance { floor_offset_m: 0.5, ..Default::default() }, "floor_offset_m"),
+            (
+                Disturbance {
+                    mass_scale: 3.0,
+                    ..Default::default()
+                },
+                "mass_scale",
+            ),
+            (
+                Disturbance {
+                    torque_noise: -0.1,
+                    ..Default::default()
+                },
+                "torque_noise",
+            ),
+            (
+                Disturbance {
+                    floor_offset_m: 0.5,
+                    ..Default::default()
+                },
+                "floor_offset_m",
+            ),
         ] {
-            let e = d.check("d.toml", &MujocoConfig::default()).unwrap_err().to_string();
+            let e = d
+                .check("d.toml", &MujocoConfig::default())
+                .unwrap_err()
+                .to_string();
             assert!(e.contains(field), "{e}");
         }
     }
@@ -827,7 +875,10 @@ mod tests {
             for k in 0..n {
                 let i = cyc * n + k;
                 assert!((c.traj.q[i][0] - plan.traj.q[k][0] - cyc as f64 * stride).abs() < 1e-12);
-                assert_eq!(c.traj.q[i].rows(1, plan.traj.q[k].len() - 1), plan.traj.q[k].rows(1, plan.traj.q[k].len() - 1));
+                assert_eq!(
+                    c.traj.q[i].rows(1, plan.traj.q[k].len() - 1),
+                    plan.traj.q[k].rows(1, plan.traj.q[k].len() - 1)
+                );
                 assert_eq!(c.gains.k[i], plan.gains.k[k]);
                 for (f, g) in c.frames[i].iter().zip(&plan.frames[k]) {
                     assert!((f.0.x - g.0.x - cyc as f64 * stride).abs() < 1e-9);

@@ -370,11 +370,7 @@ pub fn build_gait_problem(
 
 /// The stride of a cycle (m, along x): the mean forward offset of the next cycle's first contacts (each derived
 /// from the last phase's contacts, as the terminal node's landing costs place them) from phase 1's own.
-fn cycle_stride(
-    m: &Model,
-    first: &[NamedContact],
-    phase_contacts: &[Vec<NamedContact>],
-) -> f64 {
+fn cycle_stride(m: &Model, first: &[NamedContact], phase_contacts: &[Vec<NamedContact>]) -> f64 {
     let last = &phase_contacts[phase_contacts.len() - 1];
     let offsets: Vec<f64> = first
         .iter()
