@@ -151,9 +151,14 @@ impl Default for Disturbance {
 }
 
 fn bad(file: &str, field: &str, value: String, reason: &str) -> ValidateError {
+    let (field, value) = if field.is_empty() {
+        ("[disturbance]".to_string(), "(table)".to_string())
+    } else {
+        (format!("disturbance.{field}"), value)
+    };
     ValidateError::Setting {
         file: file.into(),
-        field: format!("disturbance.{field}"),
+        field,
         value,
         reason: reason.into(),
     }
