@@ -9,7 +9,6 @@ use gait_optimizer::algorithms::configuration;
 use gait_optimizer::gait::pattern::{GaitPattern, TimeScaling};
 use gait_optimizer::gait::problem::{GaitProblem, ProblemConfig, build_gait_problem};
 use gait_optimizer::model::Subject;
-use gait_optimizer::ocp::ActionModel;
 use nalgebra::DVector;
 
 fn root() -> PathBuf {

@@ -240,3 +240,45 @@ fn serial_and_parallel_evaluation_are_identical() {
         assert_eq!(d.lxx, s.2);
     }
 }
+
+/// The periodic gains (`solvers::periodic`): one sweep is the solver's own Riccati recursion (the terminal
+/// cost's Hessian at the end); swept to the fixed point on a time-invariant problem they are the stationary
+/// (infinite-horizon) gains, the same at every node.
+#[test]
+fn periodic_gains_are_the_riccati_gains_and_reach_the_stationary_ones() {
+    use gait_optimizer::solvers::periodic::periodic_gains;
+    let (mut p, _) = lq_problem(20, 6, 3, 1, None);
+    let mut s = Solver::new(&p, SolverKind::Ddp);
+    s.settings.reg_init = 0.0;
+    s.settings.reg_min = 0.0;
+    s.settings.max_iter = 1;
+    s.set_candidate(None, None, false);
+    s.solve(&mut p, &mut []);
+    let (xs, us) = (s.xs.clone(), s.us.clone());
+    let one = periodic_gains(&mut p, &xs, &us, 1, 0.0).unwrap();
+    assert_eq!(one.sweeps, 1);
+    for (t, (a, b)) in one.gains.iter().zip(&s.gains).enumerate() {
+        let d = (a - b).amax();
+        assert!(d < 1e-8 * (1.0 + b.amax()), "node {t}: |ΔK| = {d:e}");
+    }
+    // Time-invariant: every node the same model.
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let m = ActionModelLq::random(6, 3, &mut rng);
+    let running: Vec<Arc<dyn ActionModel>> = (0..15)
+        .map(|_| Arc::new(m.clone()) as Arc<dyn ActionModel>)
+        .collect();
+    let mut p = ShootingProblem::new(DVector::zeros(6), running, Arc::new(m.clone()));
+    let xs = vec![DVector::zeros(6); 16];
+    let us = vec![DVector::zeros(3); 15];
+    let g = periodic_gains(&mut p, &xs, &us, 200, 1e-12).unwrap();
+    assert!(g.change < 1e-12, "not converged: {} after {}", g.change, g.sweeps);
+    let spread = g
+        .gains
+        .iter()
+        .map(|k| (k - &g.gains[0]).amax())
+        .fold(0.0, f64::max);
+    assert!(spread < 1e-8 * (1.0 + g.gains[0].amax()), "{spread:e}");
+    // And they differ from the one-sweep gains, whose last nodes see the terminal cost alone.
+    let first = periodic_gains(&mut p, &xs, &us, 1, 0.0).unwrap();
+    assert!((&first.gains[14] - &g.gains[14]).amax() > 1e-6);
+}
