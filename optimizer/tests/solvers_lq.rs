@@ -271,7 +271,12 @@ fn periodic_gains_are_the_riccati_gains_and_reach_the_stationary_ones() {
     let xs = vec![DVector::zeros(6); 16];
     let us = vec![DVector::zeros(3); 15];
     let g = periodic_gains(&mut p, &xs, &us, 200, 1e-12).unwrap();
-    assert!(g.change < 1e-12, "not converged: {} after {}", g.change, g.sweeps);
+    assert!(
+        g.change < 1e-12,
+        "not converged: {} after {}",
+        g.change,
+        g.sweeps
+    );
     let spread = g
         .gains
         .iter()

@@ -619,23 +619,13 @@ pub fn replay_observed(
     forces: AppliedForces,
     observe: &mut dyn FnMut(&StepView<'_, '_>) -> Result<(), ValidateError>,
 ) -> Result<RunRecord, ValidateError> {
-    struct Observer<'f, 'g>(
-        &'f mut dyn FnMut(&StepView<'_, '_>) -> Result<(), ValidateError>,
-        std::marker::PhantomData<&'g ()>,
-    );
-    impl StepHook for Observer<'_, '_> {
+    struct Observer<'f>(&'f mut dyn FnMut(&StepView<'_, '_>) -> Result<(), ValidateError>);
+    impl StepHook for Observer<'_> {
         fn after_step(&mut self, view: &StepView<'_, '_>) -> Result<(), ValidateError> {
             (self.0)(view)
         }
     }
-    replay_hooked(
-        plan,
-        sim,
-        control,
-        cfg,
-        forces,
-        &mut Observer(observe, std::marker::PhantomData),
-    )
+    replay_hooked(plan, sim, control, cfg, forces, &mut Observer(observe))
 }
 
 /// What acts on a replay besides its control law, step by step: disturbances (`gait walk`'s pushes, torque
