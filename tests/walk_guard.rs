@@ -99,4 +99,36 @@ fn s01_walks_three_cycles_through_a_forward_push_at_left_mid_stance() {
     let csv = std::fs::read_to_string(out.join("walk.csv")).unwrap();
     let nodes = s["nodes"].as_u64().unwrap() as usize;
     assert_eq!(csv.lines().count(), 1 + 3 * nodes + 1);
+    // `gait robustness` (a reduced sweep: one cycle per case, one bisection step) gives the same bytes in
+    // parallel and serially.
+    let small = [
+        "--cycles",
+        "1",
+        "--push-cycles",
+        "1",
+        "--push-cycle",
+        "1",
+        "--steps",
+        "1",
+        "--push-max",
+        "5",
+    ];
+    let mut bytes = Vec::new();
+    for serial in [false, true] {
+        let mut args = vec!["robustness", out.to_str().unwrap()];
+        args.extend(small);
+        if serial {
+            args.push("--serial");
+        }
+        let o = gait(&args, &repo());
+        assert_eq!(o.status.code(), Some(0), "gait robustness: {}", stderr(&o));
+        bytes.push(std::fs::read(out.join("robustness.json")).unwrap());
+    }
+    assert_eq!(
+        bytes[0], bytes[1],
+        "parallel and serial robustness.json differ"
+    );
+    let r: Value = serde_json::from_slice(&bytes[0]).unwrap();
+    assert_eq!(r["sweep"].as_array().map(Vec::len), Some(11));
+    assert_eq!(r["pushes"].as_array().map(Vec::len), Some(16));
 }
