@@ -228,6 +228,7 @@ fn summary(name: &str, mass: f64, i: usize, scale: f64) -> Summary {
             peak_vertical_grf_bw: 1.1,
         },
         model_sha256: None,
+        periodicity: None,
     }
 }
 

@@ -14,8 +14,10 @@ mod optimize;
 mod pattern;
 mod progress;
 mod report;
+mod robustness;
 mod study;
 mod validate;
+mod walk;
 
 mod baseline;
 mod check;
@@ -63,6 +65,10 @@ pub enum Command {
     Baseline(baseline::BaselineArgs),
     /// Compare a validated output directory with a baseline, metric by metric (exits 5 on a regression).
     Check(check::CheckArgs),
+    /// Chain a periodic plan over many cycles and walk it in MuJoCo 2.2 with the gains, under disturbances.
+    Walk(walk::WalkArgs),
+    /// The steady-walking sweep and the largest pushes survived, by bisection (parallel, deterministic).
+    Robustness(robustness::RobustnessArgs),
 }
 
 /// Parses the command line and runs it.
@@ -79,5 +85,7 @@ pub fn run() -> anyhow::Result<()> {
         Command::Study(cmd) => study::run(cmd),
         Command::Baseline(args) => baseline::run(args),
         Command::Check(args) => check::run(args),
+        Command::Walk(args) => walk::run(args),
+        Command::Robustness(args) => robustness::run(args),
     }
 }

@@ -412,9 +412,16 @@ fn solve_one(
     if let Some(o) = problem_json.as_object_mut() {
         o.insert("model_sha256".into(), model_sha256.clone().into());
     }
-    let gains = Gains {
+    let mut gains = Gains {
         k: solver.gains.clone(),
     };
+    // A periodic cycle is walked as an endless chain (`gait walk`): the gains of that chain, not of one cycle
+    // that ends (gait_optimizer::solvers::periodic).
+    if config.periodic {
+        gains.k =
+            gait_optimizer::solvers::periodic::periodic_gains(&mut gp.problem, &xs, &us, 50, 1e-6)?
+                .gains;
+    }
     let t = &result.timings;
     let summary = Summary {
         subject: subject.id.clone(),
@@ -442,6 +449,7 @@ fn solve_one(
         },
         gait: figures,
         model_sha256: Some(model_sha256),
+        periodicity: Some(gp.periodicity_gap(&xs)),
     };
     let files: Vec<(&str, Vec<u8>)> = vec![
         ("model.urdf", urdf.as_bytes().to_vec()),

@@ -24,11 +24,13 @@ pub mod metrics;
 pub mod mujoco;
 pub mod plan;
 pub mod replay;
+pub mod robustness;
 pub mod sim;
 pub mod standing;
 pub mod support;
 pub mod sys;
 pub mod validation;
+pub mod walk;
 
 pub use check::{
     DynamicsCheck, SphereCheck, StepTiming, check_contact_spheres, check_dynamics, time_steps,
