@@ -32,7 +32,7 @@ fn s01_walks_three_cycles_through_a_forward_push_at_left_mid_stance() {
             "--subject",
             "models/subjects/s01.toml",
             "--preset",
-            "physical",
+            "walking",
             "--out",
             out.to_str().unwrap(),
             "-q",

@@ -55,7 +55,8 @@ pub struct OptimizeArgs {
     /// Gait pattern (phases, targets, `[problem]` settings); default: models/gaits/oli_walk.toml as compiled in.
     #[arg(long)]
     pub gait: Option<PathBuf>,
-    /// Problem preset: a built-in name (`physical`: the paper made physical, which MuJoCo replays; `paper`: the
+    /// Problem preset: a built-in name (`physical`: the paper made physical, which MuJoCo replays; `walking`:
+    /// `physical` made periodic, for `gait walk`; `paper`: the
     /// paper as written) or a preset file that sets every field (models/presets/*.toml). The gait file's
     /// `[problem]` table and `--max-iter` override single fields.
     #[arg(long, value_name = "NAME|FILE", default_value = DEFAULT_PRESET)]

@@ -21,6 +21,7 @@ use crate::error::ValidateError;
 use crate::metrics::mode_report;
 use crate::mujoco::MjData;
 use crate::plan::{Plan, side_of};
+use gait_optimizer::gait::foot::Side;
 use crate::replay::{AppliedForces, Control, RunRecord, StepHook, replay_hooked};
 use crate::sim::Sim;
 use gait_mjcf::MujocoConfig;
@@ -374,7 +375,7 @@ pub fn chain(plan: &Plan, cycles: usize) -> Result<(Plan, f64), ValidateError> {
 pub fn phase_times(plan: &Plan, active_force: f64) -> Vec<(PushPhase, f64)> {
     let tr = &plan.traj;
     let n = plan.nodes();
-    let on = |k: usize, side: char| {
+    let on = |k: usize, side: Side| {
         tr.contact_frames
             .iter()
             .enumerate()
@@ -382,8 +383,8 @@ pub fn phase_times(plan: &Plan, active_force: f64) -> Vec<(PushPhase, f64)> {
     };
     let mut out = Vec::new();
     for (side, other, mid, ds) in [
-        ('r', 'l', PushPhase::MidStanceR, PushPhase::DoubleSupportR),
-        ('l', 'r', PushPhase::MidStanceL, PushPhase::DoubleSupportL),
+        (Side::Right, Side::Left, PushPhase::MidStanceR, PushPhase::DoubleSupportR),
+        (Side::Left, Side::Right, PushPhase::MidStanceL, PushPhase::DoubleSupportL),
     ] {
         // Longest single-support run.
         let (mut best, mut run_start) = ((0usize, 0usize), None);
@@ -716,7 +717,7 @@ pub fn walk(
         let last = sr.samples.len().saturating_sub(1);
         let distance = sr.samples[last].q[0] - sr.samples[0].q[0];
         // Mean stance positions of the heels (FOOT_POINTS: heel_r, toe_r, heel_l, toe_l).
-        let stance = |side: char, point: usize| -> Option<(f64, f64)> {
+        let stance = |side: Side, point: usize| -> Option<(f64, f64)> {
             let mut acc = (0.0, 0.0, 0usize);
             for (i, s) in sr.samples.iter().enumerate() {
                 let k = (a + i).min(tr.len() - 2);
@@ -731,7 +732,7 @@ pub fn walk(
             }
             (acc.2 > 0).then(|| (acc.0 / acc.2 as f64, acc.1 / acc.2 as f64))
         };
-        let (hr, hl) = (stance('r', 0), stance('l', 2));
+        let (hr, hl) = (stance(Side::Right, 0), stance(Side::Left, 2));
         let stride_m = match (hr, prev_heel) {
             (Some(h), Some(p)) => Some(h.0 - p),
             _ => None,

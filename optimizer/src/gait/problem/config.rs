@@ -1,6 +1,6 @@
 //! The problem's configuration: every option and cost weight of the gait problem, as concrete values.
 //!
-//! A configuration is layered: a preset file (`models/presets/paper.toml` or `physical.toml`, compiled in, or
+//! A configuration is layered: a preset file (`models/presets/{paper,physical,walking}.toml`, compiled in, or
 //! any file that sets every field) → the gait file's `[problem]` table (single fields; `weights` field by field,
 //! every other table as a whole) → the command line. [`ProblemConfig::check`] refuses values that cannot make a
 //! problem, naming the field. The measurements behind each preset value are in `docs/experiments.md`.
@@ -14,7 +14,7 @@ use super::GaitProblemError;
 use crate::solvers::{Settings, SolverKind};
 
 /// The presets compiled into the binary: name and file text.
-pub const PRESETS: [(&str, &str); 2] = [
+pub const PRESETS: [(&str, &str); 3] = [
     (
         "paper",
         include_str!("../../../../models/presets/paper.toml"),
@@ -22,6 +22,10 @@ pub const PRESETS: [(&str, &str); 2] = [
     (
         "physical",
         include_str!("../../../../models/presets/physical.toml"),
+    ),
+    (
+        "walking",
+        include_str!("../../../../models/presets/walking.toml"),
     ),
 ];
 
