@@ -202,7 +202,7 @@ fn cli_bad_inputs_fail_cleanly_and_write_nothing() {
                 "--config",
                 "bad_frame.toml",
             ],
-            &["contact frame `heel_x`"],
+            &["contact frame `heel_x`", "bad_frame.toml", "s01.urdf"],
         ),
     ];
     for (args, needles) in cases {

@@ -41,7 +41,16 @@ pub fn run(a: MjcfArgs) -> Result<()> {
         None => MujocoConfig::default(),
     };
     let model = Model::from_urdf_file(&a.urdf)?;
-    let export = to_mjcf(&model, &cfg)?;
+    let settings = a
+        .config
+        .as_ref()
+        .map_or(DEFAULT_CONFIG_NAME.to_string(), |p| p.display().to_string());
+    let export = to_mjcf(&model, &cfg).with_context(|| {
+        format!(
+            "{}: cannot export with the settings {settings}",
+            a.urdf.display()
+        )
+    })?;
     // Refuse to write what MuJoCo would not load cleanly.
     let (mj, warnings, patched) = load_export(&export.xml)
         .context("internal error: MuJoCo 2.2.2 refuses the written MJCF")?;
