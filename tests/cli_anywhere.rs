@@ -210,6 +210,14 @@ fn the_builtin_defaults_give_the_bytes_of_the_named_files() {
             x["timings"] = serde_json::Value::Null;
             y["timings"] = serde_json::Value::Null;
             assert_eq!(x, y, "{f}");
+        } else if f == "outputs.json" {
+            // The manifest holds summary.json's hash, which its timings change; every other entry is the same.
+            let (mut x, mut y) = (json(&a.join(f)), json(&b.join(f)));
+            x["files"]["summary.json"]["sha256"] = serde_json::Value::Null;
+            y["files"]["summary.json"]["sha256"] = serde_json::Value::Null;
+            x["files"]["summary.json"]["bytes"] = serde_json::Value::Null;
+            y["files"]["summary.json"]["bytes"] = serde_json::Value::Null;
+            assert_eq!(x, y, "{f}");
         } else {
             assert!(
                 x == y,

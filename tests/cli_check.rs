@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::process::Output;
 use std::sync::OnceLock;
 
-use common::{gait, repo, stderr, stdout};
+use common::{gait, read_json, repo, stderr, stdout};
 use serde_json::Value;
 
 /// Exit codes of README "Exit codes" (src/cli/exit.rs).
@@ -104,10 +104,6 @@ fn plan_copy(name: &str) -> PathBuf {
         ],
     );
     d
-}
-
-fn read_json(p: &Path) -> Value {
-    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
 }
 
 fn elements<'a, 'i>(n: roxmltree::Node<'a, 'i>) -> Vec<roxmltree::Node<'a, 'i>> {

@@ -9,15 +9,7 @@
 
 mod common;
 
-use common::{gait, repo, stderr, stdout};
-use serde_json::Value;
-
-fn read_json(p: &std::path::Path) -> Value {
-    serde_json::from_str(
-        &std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display())),
-    )
-    .unwrap_or_else(|e| panic!("{}: {e}", p.display()))
-}
+use common::{gait, read_json, repo, stderr, stdout};
 
 #[test]
 fn default_subject_replays_feasibly_and_passes_gait_check_against_the_committed_baseline() {
@@ -105,9 +97,9 @@ fn default_subject_replays_feasibly_and_passes_gait_check_against_the_committed_
     ] {
         assert_eq!(row(name)["verdict"], "pass", "{name}: {}", row(name));
     }
-    assert_eq!(row("replay.closed_loop.com_rms_cm")["limit"], "≤ 0.298195");
+    assert_eq!(row("replay.closed_loop.com_rms_cm")["limit"], "≤ 0.255012");
     assert_eq!(
         row("replay.closed_loop.stance_slip_cm")["limit"],
-        "≤ 1.39554"
+        "≤ 0.81235"
     );
 }

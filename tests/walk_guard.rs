@@ -6,15 +6,8 @@
 
 mod common;
 
-use common::{gait, repo, stderr, stdout};
+use common::{gait, read_json, repo, stderr, stdout};
 use serde_json::Value;
-
-fn read_json(p: &std::path::Path) -> Value {
-    serde_json::from_str(
-        &std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display())),
-    )
-    .unwrap_or_else(|e| panic!("{}: {e}", p.display()))
-}
 
 #[test]
 fn s01_walks_three_cycles_through_a_forward_push_at_left_mid_stance() {

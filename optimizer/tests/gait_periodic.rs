@@ -43,30 +43,35 @@ fn terminal_names(gp: &GaitProblem) -> Vec<String> {
 }
 
 #[test]
-fn the_periodic_cost_is_on_the_terminal_node_of_the_physical_preset_only() {
-    let physical = s01_problem("physical");
+fn the_periodic_cost_is_on_the_terminal_node_of_the_walking_preset_only() {
+    let walking = s01_problem("walking");
     let paper = s01_problem("paper");
     assert!(
-        terminal_names(&physical).iter().any(|n| n == "periodic"),
+        !terminal_names(&s01_problem("physical"))
+            .iter()
+            .any(|n| n == "periodic")
+    );
+    assert!(
+        terminal_names(&walking).iter().any(|n| n == "periodic"),
         "{:?}",
-        terminal_names(&physical)
+        terminal_names(&walking)
     );
     assert!(!terminal_names(&paper).iter().any(|n| n == "periodic"));
     // Only the terminal node.
-    for node in &physical.node_costs[..physical.node_costs.len() - 1] {
+    for node in &walking.node_costs[..walking.node_costs.len() - 1] {
         let text = node.to_string();
         assert!(!text.contains("\"periodic\""), "a running node has it");
     }
     // The stride is the pattern's, within a few centimetres (the contacts are fitted to this body).
-    let stride = physical.stride;
-    let pattern_stride = physical.pattern.summary.stride_length;
+    let stride = walking.stride;
+    let pattern_stride = walking.pattern.summary.stride_length;
     assert!(
         (stride - pattern_stride).abs() < 0.05 && stride > 0.5,
         "stride {stride} m, the pattern's {pattern_stride} m"
     );
     // The target is x0 moved by the stride along x, nothing else.
-    let x0 = physical.problem.x0.clone();
-    let mut d = &physical.periodic_target - &x0;
+    let x0 = walking.problem.x0.clone();
+    let mut d = &walking.periodic_target - &x0;
     assert!((d[0] - stride).abs() < 1e-15);
     d[0] = 0.0;
     assert_eq!(d.amax(), 0.0);
@@ -74,7 +79,7 @@ fn the_periodic_cost_is_on_the_terminal_node_of_the_physical_preset_only() {
 
 #[test]
 fn the_periodicity_gap_reads_the_offsets_back() {
-    let gp = s01_problem("physical");
+    let gp = s01_problem("walking");
     let m = &*gp.model;
     let (nq, nv) = (m.nq, m.nv);
     let mut xs = gp.guess_xs.clone();
@@ -113,7 +118,7 @@ fn the_periodicity_gap_reads_the_offsets_back() {
 /// their gradients matches central differences of that cost along tangent directions (base, joints, rates).
 #[test]
 fn the_periodic_terms_derivatives_match_finite_differences() {
-    let mut on = s01_problem("physical");
+    let mut on = s01_problem("walking");
     let mut cfg = on.config.clone();
     cfg.periodic = false;
     let r = root();

@@ -11,6 +11,14 @@ pub mod shared;
 #[allow(unused_imports)]
 pub use shared::shared_path;
 
+/// A JSON file, parsed; panics naming the file when it cannot be read or parsed.
+pub fn read_json(p: &Path) -> serde_json::Value {
+    serde_json::from_str(
+        &std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display())),
+    )
+    .unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
 /// Runs `gait` with `args` in `cwd`.
 pub fn gait(args: &[&str], cwd: &Path) -> Output {
     Command::new(env!("CARGO_BIN_EXE_gait"))

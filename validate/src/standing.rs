@@ -5,15 +5,15 @@
 //! The optimizer's `standing_state` is the neutral pose, whose soles are pitched 7.5° toe down (for s01: toes
 //! 12.8 mm below and heels 12.8 mm above the sole frames), so its plan fails the plan-vs-floor check and starts
 //! with the toes deep in MuJoCo's floor. [`flat_standing_state`] levels the soles first (ankle flexion), and
-//! [`standing_problem_from`] is the same problem from that state.
+//! `gait_optimizer::ocp::standing::standing_problem_from` is the same problem from that state.
 
 use gait_optimizer::algorithms::configuration::neutral;
 use gait_optimizer::algorithms::contact::ContactKind;
 use gait_optimizer::algorithms::{center_of_mass, forward_kinematics, update_frame_placements};
 use gait_optimizer::gait::trajectory::{FOOT_POINTS, Gains, Trajectory};
 use gait_optimizer::multibody::{Data, Model, ModelError};
-use gait_optimizer::ocp::ShootingProblem;
 use gait_optimizer::ocp::integrated::IntegratedActionModel;
+use gait_optimizer::ocp::standing::standing_problem_from;
 use gait_optimizer::solvers::{SolveResult, Solver, SolverKind};
 use nalgebra::{DVector, Vector3};
 use std::sync::Arc;
@@ -74,29 +74,6 @@ pub fn flat_standing_state(model: &Model, floor_height: f64) -> Result<DVector<f
     Ok(x)
 }
 
-/// The optimizer's standing problem from a given `x0`, with the soles' wrenches regularized towards half the
-/// body weight straight up, weighted by `force_weight` (per N²; `gait_optimizer::ocp::standing::
-/// standing_problem_from`): without it the optimum squeezes the floor with large tangential forces
-/// (|f_t|/f_z up to 0.86) and rolls the soles (n_x), which MuJoCo's feet (spheres at heel, sole and toe, ± a few
-/// cm across the foot) resist only within their width.
-pub fn standing_problem_from(
-    model: Arc<Model>,
-    x0: DVector<f64>,
-    nodes: usize,
-    dt: f64,
-    com_shift: Vector3<f64>,
-    force_weight: f64,
-) -> Result<ShootingProblem, ModelError> {
-    gait_optimizer::ocp::standing::standing_problem_from(
-        model,
-        x0,
-        nodes,
-        dt,
-        com_shift,
-        Some(force_weight),
-    )
-}
-
 /// Solves the standing problem from [`flat_standing_state`] (floor at 0) (`nodes` nodes of `dt`, CoM moved by `com_shift`, at most `max_iter` FDDP
 /// iterations from the quasi-static guess) and returns its trajectory (forces: the contact wrenches `λ` of the
 /// solution, rotated from the sole frames to world-aligned axes; one phase), the final gains, and the solve.
@@ -108,7 +85,10 @@ pub fn standing_plan(
     max_iter: usize,
 ) -> Result<(Trajectory, Gains, SolveResult), ModelError> {
     let x0 = flat_standing_state(&model, 0.0)?;
-    let mut p = standing_problem_from(model.clone(), x0, nodes, dt, com_shift, FORCE_WEIGHT)?;
+    // The soles' wrenches are regularized towards half the body weight straight up: without it the optimum
+    // squeezes the floor with large tangential forces (|f_t|/f_z up to 0.86) and rolls the soles (n_x), which
+    // MuJoCo's feet (spheres at heel, sole and toe, ± a few cm across the foot) resist only within their width.
+    let mut p = standing_problem_from(model.clone(), x0, nodes, dt, com_shift, Some(FORCE_WEIGHT))?;
     let xs: Vec<DVector<f64>> = (0..=nodes).map(|_| p.x0.clone()).collect();
     let us = p.quasi_static(&xs);
     let mut s = Solver::new(&p, SolverKind::Fddp);

@@ -21,10 +21,10 @@ use crate::error::ValidateError;
 use crate::metrics::mode_report;
 use crate::mujoco::MjData;
 use crate::plan::{Plan, side_of};
-use gait_optimizer::gait::foot::Side;
 use crate::replay::{AppliedForces, Control, RunRecord, StepHook, replay_hooked};
 use crate::sim::Sim;
 use gait_mjcf::MujocoConfig;
+use gait_optimizer::gait::foot::Side;
 use gait_optimizer::gait::trajectory::Gains;
 use nalgebra::DVector;
 use rand::Rng;
@@ -383,8 +383,18 @@ pub fn phase_times(plan: &Plan, active_force: f64) -> Vec<(PushPhase, f64)> {
     };
     let mut out = Vec::new();
     for (side, other, mid, ds) in [
-        (Side::Right, Side::Left, PushPhase::MidStanceR, PushPhase::DoubleSupportR),
-        (Side::Left, Side::Right, PushPhase::MidStanceL, PushPhase::DoubleSupportL),
+        (
+            Side::Right,
+            Side::Left,
+            PushPhase::MidStanceR,
+            PushPhase::DoubleSupportR,
+        ),
+        (
+            Side::Left,
+            Side::Right,
+            PushPhase::MidStanceL,
+            PushPhase::DoubleSupportL,
+        ),
     ] {
         // Longest single-support run.
         let (mut best, mut run_start) = ((0usize, 0usize), None);
