@@ -55,6 +55,12 @@ def test_optimize_gives_the_command_lines_bytes(s01_pair):
         a, b = f.read_bytes(), (d / "py" / f.name).read_bytes()
         if f.name == "summary.json":
             assert _without_timings(a) == _without_timings(b)
+        elif f.name == "outputs.json":
+            # The output set's manifest: the same but for summary.json's hash and size (its timings differ).
+            ma, mb = json.loads(a), json.loads(b)
+            ma["files"].pop("summary.json")
+            mb["files"].pop("summary.json")
+            assert ma == mb
         else:
             assert a == b, f"{f.name} differs between gait optimize and gaitopt.optimize"
 

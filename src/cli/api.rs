@@ -222,8 +222,9 @@ pub fn optimize(req: OptimizeRequest) -> Result<Solved> {
     Solved::from_files(Files::read_dir(&out)?)
 }
 
-/// Runs `gait validate` on a solve's files (the verdict is returned, never an error) and adds
-/// `feasibility.json` and `replay_closed_loop.csv` to them. Returns the text of `feasibility.json`.
+/// Runs `gait validate` on a solve's files (the verdict is returned, never an error) and adds its outputs
+/// (`feasibility.json`, `replay_closed_loop.csv` and the set's manifest) to them. Returns the text of
+/// `feasibility.json`.
 pub fn validate(
     files: &mut Files,
     config: Option<PathBuf>,
@@ -237,9 +238,9 @@ pub fn validate(
         mujoco,
         allow_infeasible: true,
     })?;
-    let all = Files::read_dir(tmp.path())?;
-    for name in ["feasibility.json", "replay_closed_loop.csv"] {
-        files.0.insert(name.to_string(), all.get(name)?.to_vec());
+    // Every file validate wrote (the plan's own files are read back unchanged).
+    for (name, bytes) in Files::read_dir(tmp.path())?.0 {
+        files.0.insert(name, bytes);
     }
     Ok(files.text("feasibility.json")?.to_string())
 }
