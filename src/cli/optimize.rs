@@ -105,18 +105,7 @@ struct Outcome {
 /// Runs `gait optimize`.
 pub fn run(args: OptimizeArgs) -> Result<()> {
     // Read and check every input before solving anything.
-    let subjects: Vec<(Subject, String)> = if args.all {
-        super::inputs::group()?
-    } else if let (Some(h), Some(m)) = (args.height, args.mass) {
-        let s = super::inputs::subject_from_figures(h, m, args.sex.as_deref())?;
-        vec![(s, "command line".to_string())]
-    } else {
-        let mut v = Vec::new();
-        for p in &args.subject {
-            v.push((Subject::load(p)?, p.display().to_string()));
-        }
-        v
-    };
+    let subjects = subjects_of(&args)?;
     let desc = super::inputs::model_description(args.model.as_deref())
         .with_context(|| format!("{}: cannot read the model description", model_name(&args)))?;
     let (pattern, gait_name) = super::inputs::gait_pattern(args.gait.as_deref())?;
@@ -255,6 +244,23 @@ pub fn run(args: OptimizeArgs) -> Result<()> {
         ));
     }
     Ok(())
+}
+
+/// The subjects of a run with their labels for messages: the built-in nine (`--all`), one made from
+/// `--height`/`--mass`, or the subject files named.
+fn subjects_of(args: &OptimizeArgs) -> Result<Vec<(Subject, String)>> {
+    Ok(if args.all {
+        super::inputs::group()?
+    } else if let (Some(h), Some(m)) = (args.height, args.mass) {
+        let s = super::inputs::subject_from_figures(h, m, args.sex.as_deref())?;
+        vec![(s, "command line".to_string())]
+    } else {
+        let mut v = Vec::new();
+        for p in &args.subject {
+            v.push((Subject::load(p)?, p.display().to_string()));
+        }
+        v
+    })
 }
 
 /// The label of the model description: its file, else the built-in one's.

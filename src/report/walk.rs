@@ -113,65 +113,7 @@ pub fn section(subjects: &[SubjectInput]) -> Option<Section> {
         })
         .collect();
     for (name, r) in &robust {
-        paragraphs.push(format!(
-            "{name}: robustness sweep (`robustness.json`, {} walks; each case {} cycles) and the largest push \
-             survived per phase and direction (N·s over 0.1 s on the pelvis in cycle {} of {}, bisection to \
-             {:.2} N·s; ≥ means the bisection's upper end was survived).",
-            r.cases_run,
-            r.settings.cycles,
-            r.settings.push_cycle,
-            r.settings.push_cycles,
-            r.settings.push_max_ns / f64::powi(2.0, r.settings.bisection_steps as i32)
-        ));
-        tables.push(Table {
-            header: [
-                "Case",
-                "Survived",
-                "Cycles",
-                "Worst CoM RMS (cm)",
-                "Landing (cm)",
-                "Slip (cm)",
-            ]
-            .map(String::from)
-            .to_vec(),
-            rows: r
-                .sweep
-                .iter()
-                .map(|c| {
-                    vec![
-                        c.name.clone(),
-                        if c.survived {
-                            "yes".into()
-                        } else {
-                            format!("fell at {}", o(c.fall_time, 2))
-                        },
-                        c.completed_cycles.to_string(),
-                        f(c.worst_com_rms_cm, 2),
-                        o(c.landing_max_cm, 2),
-                        f(c.stance_slip_cm, 2),
-                    ]
-                })
-                .collect(),
-        });
-        let mut header = vec!["Phase".to_string()];
-        header.extend(DIRECTIONS.iter().map(|(d, _)| d.to_string()));
-        let rows = PushPhase::ALL
-            .iter()
-            .map(|p| {
-                let mut row = vec![p.name().to_string()];
-                row.extend(DIRECTIONS.iter().map(|(d, _)| {
-                    r.pushes
-                        .iter()
-                        .find(|t| t.phase == *p && t.direction == *d)
-                        .map_or_else(String::new, |t| {
-                            let mark = if t.fell_ns.is_none() { "≥ " } else { "" };
-                            format!("{mark}{:.1}", t.survived_ns)
-                        })
-                }));
-                row
-            })
-            .collect();
-        tables.push(Table { header, rows });
+        robustness_tables(name, r, &mut paragraphs, &mut tables);
     }
     if tables.is_empty() {
         return None;
@@ -182,4 +124,72 @@ pub fn section(subjects: &[SubjectInput]) -> Option<Section> {
         tables,
         figures: Vec::new(),
     })
+}
+
+/// One subject's robustness tables: the sweep and the largest push survived per phase and direction.
+fn robustness_tables(
+    name: &str,
+    r: &RobustnessReport,
+    paragraphs: &mut Vec<String>,
+    tables: &mut Vec<Table>,
+) {
+    paragraphs.push(format!(
+        "{name}: robustness sweep (`robustness.json`, {} walks; each case {} cycles) and the largest push \
+         survived per phase and direction (N·s over 0.1 s on the pelvis in cycle {} of {}, bisection to \
+         {:.2} N·s; ≥ means the bisection's upper end was survived).",
+        r.cases_run,
+        r.settings.cycles,
+        r.settings.push_cycle,
+        r.settings.push_cycles,
+        r.settings.push_max_ns / f64::powi(2.0, r.settings.bisection_steps as i32)
+    ));
+    tables.push(Table {
+        header: [
+            "Case",
+            "Survived",
+            "Cycles",
+            "Worst CoM RMS (cm)",
+            "Landing (cm)",
+            "Slip (cm)",
+        ]
+        .map(String::from)
+        .to_vec(),
+        rows: r
+            .sweep
+            .iter()
+            .map(|c| {
+                vec![
+                    c.name.clone(),
+                    if c.survived {
+                        "yes".into()
+                    } else {
+                        format!("fell at {}", o(c.fall_time, 2))
+                    },
+                    c.completed_cycles.to_string(),
+                    f(c.worst_com_rms_cm, 2),
+                    o(c.landing_max_cm, 2),
+                    f(c.stance_slip_cm, 2),
+                ]
+            })
+            .collect(),
+    });
+    let mut header = vec!["Phase".to_string()];
+    header.extend(DIRECTIONS.iter().map(|(d, _)| d.to_string()));
+    let rows = PushPhase::ALL
+        .iter()
+        .map(|p| {
+            let mut row = vec![p.name().to_string()];
+            row.extend(DIRECTIONS.iter().map(|(d, _)| {
+                r.pushes
+                    .iter()
+                    .find(|t| t.phase == *p && t.direction == *d)
+                    .map_or_else(String::new, |t| {
+                        let mark = if t.fell_ns.is_none() { "≥ " } else { "" };
+                        format!("{mark}{:.1}", t.survived_ns)
+                    })
+            }));
+            row
+        })
+        .collect();
+    tables.push(Table { header, rows });
 }

@@ -642,6 +642,32 @@ fn slice(plan: &Plan, rec: &RunRecord, a: usize, b: usize) -> (Plan, RunRecord) 
     (p, r)
 }
 
+/// Each push of `dist` as its start (s, absolute) and its horizontal force (N, world x and y) over
+/// [`PUSH_DURATION`]: at its time, or at its phase of its cycle.
+fn push_schedule(
+    dist: &Disturbance,
+    phases: &[(PushPhase, f64)],
+    t0: f64,
+    period: f64,
+) -> Vec<(f64, [f64; 2])> {
+    dist.push
+        .iter()
+        .map(|p| {
+            let start = match (p.time, p.phase) {
+                (Some(t), _) => t0 + t,
+                (None, Some(ph)) => {
+                    let at = phases.iter().find(|(q, _)| *q == ph).map_or(0.0, |x| x.1);
+                    t0 + (p.cycle - 1) as f64 * period + at
+                }
+                _ => t0,
+            };
+            let a = p.direction_deg.to_radians();
+            let f = p.impulse_ns / PUSH_DURATION;
+            (start, [f * a.cos(), f * a.sin()])
+        })
+        .collect()
+}
+
 /// Walks `plan` for `cycles` cycles under `dist` (already checked into `mcfg_dist`, [`Disturbance::check`]).
 pub fn walk(
     plan: &Plan,
@@ -661,23 +687,7 @@ pub fn walk(
     let active = vcfg.plan_check.active_force_n;
     let phases = phase_times(plan, active);
     let t0 = chained.traj.time[0];
-    let pushes = dist
-        .push
-        .iter()
-        .map(|p| {
-            let start = match (p.time, p.phase) {
-                (Some(t), _) => t0 + t,
-                (None, Some(ph)) => {
-                    let at = phases.iter().find(|(q, _)| *q == ph).map_or(0.0, |x| x.1);
-                    t0 + (p.cycle - 1) as f64 * period + at
-                }
-                _ => t0,
-            };
-            let a = p.direction_deg.to_radians();
-            let f = p.impulse_ns / PUSH_DURATION;
-            (start, [f * a.cos(), f * a.sin()])
-        })
-        .collect();
+    let pushes = push_schedule(dist, &phases, t0, period);
     let rec = {
         let nj = chained.traj.joint_names.len();
         let pelvis = sim.mj.id(crate::mujoco::ObjKind::Body, PELVIS)?;

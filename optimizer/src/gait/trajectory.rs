@@ -220,80 +220,8 @@ impl Trajectory {
             .next()
             .ok_or_else(|| format_err(file, "empty file (no header)"))??;
         let cols: Vec<&str> = header.iter().map(str::trim).collect();
-        let base = [
-            "base_x", "base_y", "base_z", "base_qx", "base_qy", "base_qz", "base_qw",
-        ];
-        if cols.len() < 9 || cols[0] != "time" || cols[1] != "phase" || cols[2..9] != base {
-            return Err(format_err(
-                file,
-                "line 1: the header must start with time,phase,base_x,…,base_qw",
-            ));
-        }
-        let joints: Vec<String> = cols[9..]
-            .iter()
-            .take_while(|c| **c != "v_base_vx")
-            .map(|c| c.to_string())
-            .collect();
-        let nj = joints.len();
-        let mut contact_frames: Vec<(String, ContactKind)> = Vec::new();
-        let fstart = 9 + nj + 6 + 2 * nj;
-        let mut c = fstart;
-        while c < cols.len() && cols[c].starts_with("f_") {
-            let name = cols[c]
-                .strip_prefix("f_")
-                .and_then(|s| s.strip_suffix("_fx"))
-                .ok_or_else(|| {
-                    format_err(
-                        file,
-                        format!(
-                            "line 1, column {}: expected f_<frame>_fx, found '{}'",
-                            c + 1,
-                            cols[c]
-                        ),
-                    )
-                })?
-                .to_string();
-            let six = cols.get(c + 3) == Some(&format!("f_{name}_tx").as_str());
-            let kind = if six {
-                ContactKind::Placement6D
-            } else {
-                ContactKind::Point3D
-            };
-            c += kind.dim();
-            contact_frames.push((name, kind));
-        }
-        let mut t = Trajectory {
-            joint_names: joints,
-            contact_frames,
-            time: vec![],
-            phase: vec![],
-            q: vec![],
-            v: vec![],
-            tau: vec![],
-            forces: vec![],
-            com: vec![],
-            feet: vec![],
-        };
-        let expected = t.header();
-        if expected.len() != cols.len() || expected.iter().zip(&cols).any(|(a, b)| a != b) {
-            let at = expected
-                .iter()
-                .zip(&cols)
-                .position(|(a, b)| a != b)
-                .unwrap_or(expected.len().min(cols.len()));
-            return Err(format_err(
-                file,
-                format!(
-                    "line 1, column {}: expected '{}', found '{}'",
-                    at + 1,
-                    expected
-                        .get(at)
-                        .map(String::as_str)
-                        .unwrap_or("end of line"),
-                    cols.get(at).copied().unwrap_or("end of line")
-                ),
-            ));
-        }
+        let mut t = Trajectory::empty_from_header(&cols, file)?;
+        let nj = t.joint_names.len();
         let mut vals: Vec<f64> = Vec::with_capacity(cols.len());
         for rec in records {
             let (line, rec) = rec?;
@@ -357,6 +285,86 @@ impl Trajectory {
         }
         if t.is_empty() {
             return Err(format_err(file, "no rows after the header"));
+        }
+        Ok(t)
+    }
+
+    /// An empty trajectory with the joints and contact frames of a `trajectory.csv` header, which must be exactly
+    /// the header such a trajectory writes.
+    fn empty_from_header(cols: &[&str], file: &str) -> Result<Trajectory, TrajectoryError> {
+        let base = [
+            "base_x", "base_y", "base_z", "base_qx", "base_qy", "base_qz", "base_qw",
+        ];
+        if cols.len() < 9 || cols[0] != "time" || cols[1] != "phase" || cols[2..9] != base {
+            return Err(format_err(
+                file,
+                "line 1: the header must start with time,phase,base_x,…,base_qw",
+            ));
+        }
+        let joints: Vec<String> = cols[9..]
+            .iter()
+            .take_while(|c| **c != "v_base_vx")
+            .map(|c| c.to_string())
+            .collect();
+        let nj = joints.len();
+        let mut contact_frames: Vec<(String, ContactKind)> = Vec::new();
+        let fstart = 9 + nj + 6 + 2 * nj;
+        let mut c = fstart;
+        while c < cols.len() && cols[c].starts_with("f_") {
+            let name = cols[c]
+                .strip_prefix("f_")
+                .and_then(|s| s.strip_suffix("_fx"))
+                .ok_or_else(|| {
+                    format_err(
+                        file,
+                        format!(
+                            "line 1, column {}: expected f_<frame>_fx, found '{}'",
+                            c + 1,
+                            cols[c]
+                        ),
+                    )
+                })?
+                .to_string();
+            let six = cols.get(c + 3) == Some(&format!("f_{name}_tx").as_str());
+            let kind = if six {
+                ContactKind::Placement6D
+            } else {
+                ContactKind::Point3D
+            };
+            c += kind.dim();
+            contact_frames.push((name, kind));
+        }
+        let t = Trajectory {
+            joint_names: joints,
+            contact_frames,
+            time: vec![],
+            phase: vec![],
+            q: vec![],
+            v: vec![],
+            tau: vec![],
+            forces: vec![],
+            com: vec![],
+            feet: vec![],
+        };
+        let expected = t.header();
+        if expected.len() != cols.len() || expected.iter().zip(cols).any(|(a, b)| a != b) {
+            let at = expected
+                .iter()
+                .zip(cols)
+                .position(|(a, b)| a != b)
+                .unwrap_or(expected.len().min(cols.len()));
+            return Err(format_err(
+                file,
+                format!(
+                    "line 1, column {}: expected '{}', found '{}'",
+                    at + 1,
+                    expected
+                        .get(at)
+                        .map(String::as_str)
+                        .unwrap_or("end of line"),
+                    cols.get(at).copied().unwrap_or("end of line")
+                ),
+            ));
         }
         Ok(t)
     }

@@ -296,9 +296,7 @@ pub fn build_gait_problem(
     // The stride: how far the next cycle's first contacts (derived from the last phase's, as the terminal
     // node's landing costs place them) lie ahead of phase 1's along x.
     let stride = cycle_stride(m, &pattern_contacts[0], &phase_contacts);
-    let mut periodic_target = DVector::zeros(m.nq + m.nv);
-    periodic_target.rows_mut(0, m.nq).copy_from(&q0);
-    periodic_target.rows_mut(m.nq, m.nv).copy_from(&v0);
+    let mut periodic_target = state_of(m, &q0, &v0);
     periodic_target[0] += stride;
     let joints = super::model_joint_names(m);
     let inputs = CostInputs {
@@ -338,9 +336,7 @@ pub fn build_gait_problem(
         .into_iter()
         .map(|a| Arc::new(a) as Arc<dyn ActionModel>)
         .collect();
-    let mut x0 = DVector::zeros(m.nq + m.nv);
-    x0.rows_mut(0, m.nq).copy_from(&q0);
-    x0.rows_mut(m.nq, m.nv).copy_from(&v0);
+    let x0 = state_of(m, &q0, &v0);
     if x0.iter().any(|x| !x.is_finite()) {
         return Err(invalid(
             file,
@@ -368,6 +364,14 @@ pub fn build_gait_problem(
         stride,
         periodic_target,
     })
+}
+
+/// The state `[q; v]`.
+fn state_of(m: &Model, q: &DVector<f64>, v: &DVector<f64>) -> DVector<f64> {
+    let mut x = DVector::zeros(m.nq + m.nv);
+    x.rows_mut(0, m.nq).copy_from(q);
+    x.rows_mut(m.nq, m.nv).copy_from(v);
+    x
 }
 
 /// The stride of a cycle (m, along x): the mean forward offset of the next cycle's first contacts (each derived
