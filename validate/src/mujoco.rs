@@ -511,7 +511,6 @@ impl MjModel {
                 )));
             }
             let b = self.id(ObjKind::Body, body)?;
-            let nb = self.nbody();
             let m = self.raw_mut();
             // SAFETY: b < nbody and each array has nbody × its width entries.
             unsafe {
@@ -540,27 +539,11 @@ impl MjModel {
                 iquat.copy_from_slice(&vals[4..8]);
                 std::slice::from_raw_parts_mut(m.body_inertia.add(3 * b), 3)
                     .copy_from_slice(&vals[8..11]);
-                let mass = std::slice::from_raw_parts(m.body_mass, nb);
-                let parent = std::slice::from_raw_parts(m.body_parentid, nb);
-                let sub = std::slice::from_raw_parts_mut(m.body_subtreemass, nb);
-                sub.copy_from_slice(mass);
-                for i in (1..nb).rev() {
-                    let p = parent[i] as usize;
-                    sub[p] += sub[i];
-                }
             }
             patched.push(body.to_string());
         }
         if !patched.is_empty() {
-            // SAFETY: valid model; the data is a scratch made for it and freed right after.
-            unsafe {
-                let d = sys::mj_makeData(self.as_ptr());
-                if d.is_null() {
-                    return Err(MujocoError::Alloc);
-                }
-                sys::mj_setConst(self.ptr.as_ptr(), d);
-                sys::mj_deleteData(d);
-            }
+            self.refresh_derived_inertias()?;
         }
         Ok(patched)
     }
@@ -586,6 +569,17 @@ impl MjModel {
             for x in inertia.iter_mut() {
                 *x *= factor;
             }
+        }
+        self.refresh_derived_inertias()
+    }
+
+    /// After body masses or inertias change: recomputes `body_subtreemass` and MuJoCo's constants derived from
+    /// the inertias (`mj_setConst`, on a scratch data made for the model and freed right after).
+    fn refresh_derived_inertias(&mut self) -> Result<(), MujocoError> {
+        let nb = self.nbody();
+        let m = self.raw_mut();
+        // SAFETY: each array has nbody entries.
+        unsafe {
             let mass = std::slice::from_raw_parts(m.body_mass, nb);
             let parent = std::slice::from_raw_parts(m.body_parentid, nb);
             let sub = std::slice::from_raw_parts_mut(m.body_subtreemass, nb);
@@ -594,6 +588,9 @@ impl MjModel {
                 let p = parent[i] as usize;
                 sub[p] += sub[i];
             }
+        }
+        // SAFETY: valid model; the data is a scratch made for it and freed right after.
+        unsafe {
             let d = sys::mj_makeData(self.as_ptr());
             if d.is_null() {
                 return Err(MujocoError::Alloc);
