@@ -19,10 +19,11 @@ solver.csv and the model.urdf that problem.json names). The script
    (median of --repeats);
 4. prints a side-by-side table against summary.json and solver.csv (and writes it as JSON with --json).
 
-Contact references. problem.json's `nodes[].contacts[]` carry the pattern's placements; the solver's
-references are derived from them in build_gait_problem (phase 1: the frames at x0 put on the floor; later
-phases from the previous contacts, see `contact_references` below). `--contact-refs derived` (default) rebuilds
-the solver's references; `--contact-refs json` takes the file's as they are (to show the difference).
+Contact references. problem.json's `nodes[].contacts[]` carry the references the solver's nodes hold (derived
+in build_gait_problem from x0 and the previous phases' contacts, and closed by `periodic_contacts`).
+`--contact-refs json` (default) takes them as they are; `--contact-refs derived` derives them again from the
+file's placements as build_gait_problem does (see `contact_references` below), a cross-check that the printed
+difference shows (0 for presets without `periodic_contacts`).
 
 Frame velocities. Pinocchio 4's LOCAL_WORLD_ALIGNED ∂v/∂q (getFrameVelocityDerivatives), which Crocoddyl's
 ResidualModelFrameVelocity uses, is not the partial derivative of the LOCAL_WORLD_ALIGNED linear velocity at
@@ -593,8 +594,8 @@ def main():
                     help="largest relative difference of the cost and of the first direction's Σ‖Qu‖² accepted")
     ap.add_argument("--gap-tolerance", type=float, default=1e-8,
                     help="largest one-step gap (and force difference relative to the largest force) accepted")
-    ap.add_argument("--contact-refs", choices=["derived", "json"], default="derived",
-                    help="contact references: rebuilt as the solver derives them, or as problem.json writes them")
+    ap.add_argument("--contact-refs", choices=["derived", "json"], default="json",
+                    help="contact references: as problem.json writes them (the solver's), or derived again from them")
     ap.add_argument("--lwa", choices=["exact", "local", "pinocchio"], default="exact",
                     help="LOCAL_WORLD_ALIGNED linear velocity residuals: exact derivatives (a Python residual), "
                          "as the LOCAL velocity (stock; same cost, other Gauss–Newton Hessian), or stock "
@@ -642,8 +643,8 @@ def main():
     print(f"contact forces vs trajectory.csv: {check['max_force_difference_N']:.2e} N (largest force "
           f"{check['max_force_N']:.0f} N); CoM and foot points: {check['max_com_feet_difference_m']:.2e} m")
     cr = check["contact_references"]
-    print(f"contact references ({a.contact_refs}): problem.json's placements are up to "
-          f"{cr['file_vs_derived_m']:.4f} m from the derived ones; derived vs the landing costs' references: "
+    print(f"contact references ({a.contact_refs}): problem.json's are up to "
+          f"{cr['file_vs_derived_m']:.4f} m from the ones derived again; derived vs the landing costs' references: "
           f"{cr['derived_vs_landing_costs_m']:.1e} m")
     print("cost by name (Crocoddyl, our solution):")
     for name, v in check["per_cost"].items():

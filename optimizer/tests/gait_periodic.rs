@@ -253,3 +253,43 @@ fn periodic_contacts_close_the_cycle_one_stride_ahead() {
         "landing {t:?}, want {want:?}"
     );
 }
+
+/// `problem.json`'s per-node contacts are the references the nodes' dynamics hold (derived from x0 and the
+/// previous phases, and moved by `periodic_contacts`), not the pattern's placements: a rebuild from the file
+/// gets the solver's contacts. Before, they were up to 2 cm off on the walking preset.
+#[test]
+fn problem_json_records_the_contact_references_the_nodes_hold() {
+    use gait_optimizer::solvers::{Settings, SolverKind};
+    for preset in ["walking", "physical", "paper"] {
+        let mut gp = s01_problem(preset);
+        let record = gp.describe("model.urdf", &Settings::default(), SolverKind::BoxFddp);
+        let running = gp.problem.running.clone();
+        let mut worst: f64 = 0.0;
+        let mut checked = 0;
+        for (k, m) in running.iter().enumerate() {
+            let mut held = Vec::new();
+            m.contacts_mut(&mut gp.problem.running_data[k], &mut |c| {
+                held.push((c.frame, c.kind, c.reference.translation, c.gains))
+            });
+            let written = &record.nodes[k].contacts;
+            assert_eq!(
+                held.len(),
+                written.len(),
+                "{preset} node {k}: contact count"
+            );
+            for ((frame, kind, t, gains), w) in held.iter().zip(written) {
+                assert_eq!(gp.model.frames[*frame].name, w.frame, "{preset} node {k}");
+                assert_eq!(*kind, w.kind, "{preset} node {k} {}", w.frame);
+                assert_eq!(*gains, w.baumgarte, "{preset} node {k} {}", w.frame);
+                let d = (t - nalgebra::Vector3::from(w.translation)).amax();
+                worst = worst.max(d);
+                checked += 1;
+            }
+        }
+        assert!(checked > 100, "{preset}: {checked} contacts checked");
+        assert_eq!(
+            worst, 0.0,
+            "{preset}: problem.json's contacts are {worst} m off"
+        );
+    }
+}

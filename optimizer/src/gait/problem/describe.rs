@@ -1,6 +1,7 @@
 //! `problem.json`: the problem as data, enough to rebuild it elsewhere (tools/crocoddyl_rebuild.py).
 
 use super::GaitProblem;
+use crate::human::pose::quaternion_xyzw;
 use crate::ocp::costs::CostSum;
 use crate::outputs::{PROBLEM_FORMAT, ProblemContact, ProblemNode, ProblemRecord, ProblemSolver};
 use crate::solvers::{Settings, SolverKind};
@@ -73,16 +74,17 @@ impl GaitProblem {
         }
     }
 
+    /// Phase `p`'s contacts as its nodes hold them: the solver's references, not the pattern's placements
+    /// (those are derived from x0 and the previous phases' contacts, and moved by `periodic_contacts`).
     fn phase_contact_refs(&self, p: usize) -> Vec<ProblemContact> {
-        self.pattern.phases[p]
-            .contacts
+        self.phase_contacts[p]
             .iter()
             .map(|c| ProblemContact {
-                frame: c.frame.clone(),
-                kind: c.kind,
-                translation: c.translation,
-                rotation_xyzw: c.rotation,
-                baumgarte: self.config.baumgarte,
+                frame: c.name.clone(),
+                kind: c.contact.kind,
+                translation: c.contact.reference.translation.into(),
+                rotation_xyzw: quaternion_xyzw(&c.contact.reference.rotation),
+                baumgarte: c.contact.gains,
             })
             .collect()
     }

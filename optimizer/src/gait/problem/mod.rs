@@ -167,6 +167,9 @@ pub struct GaitProblem {
     /// How far `periodic_contacts` moved each foot's last stance (horizontal offset, m); empty
     /// without it.
     pub contact_shifts: Vec<(crate::gait::foot::Side, nalgebra::Vector3<f64>)>,
+    /// Each phase's contacts with the references its nodes' dynamics hold (derived from the pattern's
+    /// placements and x0, and closed by `periodic_contacts`): what `problem.json` records.
+    pub phase_contacts: Vec<Vec<NamedContact>>,
 }
 
 /// The subject's pattern: the pattern's positions scaled by the subject model's leg length over the source
@@ -362,6 +365,7 @@ pub fn build_gait_problem(
         periodic_target,
         slip,
         contact_shifts,
+        phase_contacts,
     })
 }
 
