@@ -1,33 +1,25 @@
 //! The hot loops allocate nothing: node evaluation and derivatives (contact dynamics, costs, Euler and RK4
-//! integration) and the Riccati sweep, counted by a global allocator after a warm-up call.
+//! integration) and the Riccati sweep, counted by a global allocator after a warm-up call; and the gait problems'
+//! nodes are sized when they are built, so that even their first evaluation allocates nothing.
+
+mod common;
 
 use gait_optimizer::ocp::standing::standing_problem;
 use gait_optimizer::solvers::{Solver, SolverKind};
-use nalgebra::{DVector, Vector3};
-use std::alloc::{GlobalAlloc, Layout, System};
+use nalgebra::{DMatrix, DVector, Vector3};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-}
+/// Counts the heap allocations of the calling thread (the tests run on parallel threads).
+#[path = "common/alloc_count.rs"]
+mod alloc_count;
 
 #[global_allocator]
-static ALLOCATOR: Counting = Counting;
+static ALLOCATOR: alloc_count::Counting = alloc_count::Counting;
 
 fn count(f: impl FnOnce()) -> usize {
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let before = alloc_count::count();
     f();
-    ALLOCATIONS.load(Ordering::Relaxed) - before
+    alloc_count::count() - before
 }
 
 #[test]
@@ -62,4 +54,38 @@ fn calc_calc_diff_and_the_riccati_sweep_do_not_allocate() {
         0,
         "the backward pass allocates"
     );
+}
+
+/// Every node of the walking and physical gait problems (friction cones in the world frame, CoP outlines, SLIP
+/// off) evaluates and differentiates without allocating from its very first call: the data and the residuals'
+/// workspaces are sized when the problem is built. Only the dense kernel's one-time CPU-feature check is
+/// warmed up first.
+#[test]
+fn a_gait_problem_allocates_nothing_from_its_first_evaluation() {
+    let mut c = DMatrix::zeros(1, 1);
+    gait_optimizer::linalg::gemm(
+        &mut c,
+        1.0,
+        &DMatrix::zeros(1, 1),
+        &DMatrix::zeros(1, 1),
+        0.0,
+    );
+    for preset in ["walking", "physical"] {
+        let config = gait_optimizer::gait::problem::ProblemConfig::builtin(preset).expect("preset");
+        let mut gp = common::s01_gait_problem(&config);
+        let (xs, us) = (gp.guess_xs.clone(), gp.guess_us.clone());
+        let p = &mut gp.problem;
+        assert_eq!(
+            count(|| {
+                p.calc(&xs, &us);
+            }),
+            0,
+            "{preset}: the first calc allocates"
+        );
+        assert_eq!(
+            count(|| p.calc_diff(&xs, &us)),
+            0,
+            "{preset}: the first calc_diff allocates"
+        );
+    }
 }

@@ -225,7 +225,7 @@ fn check_residual(
 ) -> f64 {
     let model = node.model.clone();
     let (nv, nu, nr) = (model.nv, u.len(), res.nr());
-    let mut ws = res.create_workspace();
+    let mut ws = res.create_workspace(2 * nv, nu);
     // Analytic, as a cost sum calls it: calc then calc_diff at the same point, Jacobians zeroed first.
     node.run(mode, x, u, true);
     let mut r = DVector::zeros(nr);
@@ -375,7 +375,7 @@ fn com_residual_matches_the_centroidal_algorithms() {
             let x = random_x(&model, &mut r);
             let (q, _) = split(&model, &x);
             let res = ResidualComPosition::new(model.clone(), Vector3::new(0.1, -0.2, 0.3));
-            let mut ws = res.create_workspace();
+            let mut ws = res.create_workspace(2 * model.nv, model.nu());
             let val = node.value(Mode::Kinematics, &res, ws.as_mut(), &x, &DVector::zeros(0));
             let mut d = Data::new(&model);
             let c = com_jacobian(&model, &mut d, &q);
@@ -501,7 +501,7 @@ fn contact_residuals_match_finite_differences() {
                 let e = check_residual("force", &mut node, Mode::Contact, &res, &x, &u);
                 record("contact_force", e);
                 // The value is λ_k − ref.
-                let mut ws = res.create_workspace();
+                let mut ws = res.create_workspace(2 * model.nv, model.nu());
                 let val = node.value(Mode::Contact, &res, ws.as_mut(), &x, &u);
                 let lk = lambda.rows(off, dim).into_owned();
                 assert!((val - (lk - &reference)).amax() < 1e-9 * lambda.amax());
@@ -887,7 +887,7 @@ fn cost_sum_is_the_weighted_gauss_newton_sum() {
         let mut barrier_active = false;
         for item in &sum.items {
             let res = &item.residual;
-            let mut ws = res.create_workspace();
+            let mut ws = res.create_workspace(2 * nv, nu);
             let nr = res.nr();
             let mut rv = DVector::zeros(nr);
             let (mut rx, mut ru) = (DMatrix::zeros(nr, 2 * nv), DMatrix::zeros(nr, nu));
@@ -1400,6 +1400,11 @@ fn residuals_do_not_allocate() {
                 "cone".into(),
                 Box::new(ResidualContactFrictionCone::new(k, 0.7, 4, true)),
             ));
+            // World-aligned: its workspace holds the frame's Jacobian, sized when it is created.
+            all.push((
+                "cone world-aligned".into(),
+                Box::new(ResidualContactFrictionCone::new(k, 0.7, 4, true).world_aligned()),
+            ));
             if c.kind == ContactKind::Placement6D {
                 all.push((
                     "cone+cop".into(),
@@ -1411,7 +1416,7 @@ fn residuals_do_not_allocate() {
         }
         let s = node.shared();
         for (name, res) in &all {
-            let mut ws = res.create_workspace();
+            let mut ws = res.create_workspace(2 * model.nv, model.nu());
             let nr = res.nr();
             let mut rv = DVector::zeros(nr);
             let mut rx = DMatrix::zeros(nr, 2 * model.nv);
@@ -1566,7 +1571,7 @@ fn slip_and_knee_impact_residuals_match_finite_differences() {
                 );
                 worst = worst.max(e);
                 // The value: total world force minus the springs', in body weights.
-                let mut ws = res.create_workspace();
+                let mut ws = res.create_workspace(2 * model.nv, model.nu());
                 let val = node.value(Mode::Contact, &res, ws.as_mut(), &x, &u);
                 let f = res.spring_force(&com);
                 if case == "stretched" {

@@ -57,6 +57,14 @@ pub trait ResidualModel: Send + Sync {
     }
     /// A fresh workspace for one node.
     fn create_workspace(&self) -> Self::Workspace;
+    /// A fresh workspace for a node of `ndx` tangent dimensions and `nu` controls: residuals whose scratch
+    /// depends on them size it here, so that no evaluation allocates. By default [`create_workspace`].
+    ///
+    /// [`create_workspace`]: ResidualModel::create_workspace
+    fn create_workspace_sized(&self, ndx: usize, nu: usize) -> Self::Workspace {
+        let _ = (ndx, nu);
+        self.create_workspace()
+    }
     /// `r(x, u)` into `r`.
     fn calc(
         &self,
@@ -114,8 +122,9 @@ pub trait Residual: Send + Sync {
     fn depends_on_u(&self) -> bool;
     /// See [`ResidualStructure::keeps_jacobian_pattern`].
     fn keeps_jacobian_pattern(&self) -> bool;
-    /// The workspace of one node, type-erased.
-    fn create_workspace(&self) -> Box<dyn Any + Send + Sync>;
+    /// The workspace of a node of `ndx` tangent dimensions and `nu` controls, type-erased
+    /// ([`ResidualModel::create_workspace_sized`]).
+    fn create_workspace(&self, ndx: usize, nu: usize) -> Box<dyn Any + Send + Sync>;
     /// [`ResidualModel::calc`] on a workspace made by [`create_workspace`](Self::create_workspace).
     fn calc(
         &self,
@@ -180,8 +189,8 @@ where
         ResidualStructure::keeps_jacobian_pattern(self)
     }
 
-    fn create_workspace(&self) -> Box<dyn Any + Send + Sync> {
-        Box::new(ResidualModel::create_workspace(self))
+    fn create_workspace(&self, ndx: usize, nu: usize) -> Box<dyn Any + Send + Sync> {
+        Box::new(ResidualModel::create_workspace_sized(self, ndx, nu))
     }
 
     #[inline]
@@ -388,7 +397,7 @@ impl CostSum {
                         arr_rx: DMatrix::zeros(nr, ndx),
                         arr_ru: DMatrix::zeros(nr, nu),
 
-                        ws: i.residual.create_workspace(),
+                        ws: i.residual.create_workspace(ndx, nu),
                     }
                 })
                 .collect(),

@@ -397,10 +397,20 @@ impl ResidualModel for ResidualContactFrictionCone {
     }
 
     fn create_workspace(&self) -> ConeWs {
+        self.create_workspace_sized(0, 0)
+    }
+
+    fn create_workspace_sized(&self, ndx: usize, nu: usize) -> ConeWs {
+        // Only a world-aligned cone uses it: the Jacobian of its frame and ∂(Rλ)/∂(x, u).
+        let (nv, nu) = if self.world_aligned {
+            (ndx / 2, nu)
+        } else {
+            (0, 0)
+        };
         ConeWs {
-            j: Matrix6xX::zeros(0),
-            df: DMatrix::zeros(0, 0),
-            dfu: DMatrix::zeros(0, 0),
+            j: Matrix6xX::zeros(nv),
+            df: DMatrix::zeros(3, 2 * nv),
+            dfu: DMatrix::zeros(3, nu),
         }
     }
 
@@ -428,7 +438,8 @@ impl ResidualModel for ResidualContactFrictionCone {
             .expect("a world-aligned cone needs the multibody data");
         let nv = model.nv;
         let nu = ru.ncols();
-        if ws.j.ncols() != nv {
+        if ws.j.ncols() != nv || ws.dfu.ncols() != nu {
+            // A workspace not sized for this node (`create_workspace`): CostSum sizes its own.
             ws.j = Matrix6xX::zeros(nv);
             ws.df = DMatrix::zeros(3, 2 * nv);
             ws.dfu = DMatrix::zeros(3, nu);
