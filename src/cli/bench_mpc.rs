@@ -71,6 +71,8 @@ pub fn run(a: &MpcBenchArgs) -> Result<()> {
             mpc_anchor_feet: false,
             mpc_plan_contacts: false,
             mpc_plan_costate: false,
+            mpc_gapped_start: false,
+            mpc_window_gains: false,
         };
         let s = args.settings()?;
         let (control, shared) = super::mpc::controller(&mp, &s, a.cycles)?;

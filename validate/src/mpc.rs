@@ -35,7 +35,7 @@ use gait_optimizer::algorithms::{forward_kinematics, update_frame_placements};
 use gait_optimizer::multibody::{Data, Model};
 use gait_optimizer::ocp::receding::{QuadraticValue, Shifted, Tilted};
 use gait_optimizer::ocp::{ActionData, ActionModel, ShootingProblem, State};
-use gait_optimizer::solvers::{Settings, Solver, SolverKind, Status};
+use gait_optimizer::solvers::{IterationInfo, Settings, Solver, SolverKind, Status};
 use nalgebra::{DMatrix, DVector, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
@@ -80,6 +80,17 @@ pub struct MpcSettings {
     /// is not a local model of its cost and the MPC leaves the plan (docs/notes/mpcfix.md).
     #[serde(default)]
     pub plan_costate: bool,
+    /// Warm-start each window with its gaps (the previous solution shifted, its first state replaced by the
+    /// measured one), as before 2026-12-24. Off by default: the warm start is rolled out from the measured
+    /// state through the window's model under the previous solution's feedback policy, so that it has no
+    /// gaps (docs/notes/mpcbody.md).
+    #[serde(default)]
+    pub gapped_start: bool,
+    /// Feed back with the window solution's own Riccati gains between ticks. Off by default: the applied law
+    /// is `u = u_i − K*_i (x ⊖ x_i)` with the window's solution `(x_i, u_i)` and the plan's periodic gains
+    /// `K*` at that node (docs/notes/mpcbody.md).
+    #[serde(default)]
+    pub window_gains: bool,
 }
 
 impl Default for MpcSettings {
@@ -94,6 +105,8 @@ impl Default for MpcSettings {
             plan_contacts: false,
             recalc_all: false,
             plan_costate: false,
+            gapped_start: false,
+            window_gains: false,
         }
     }
 }
@@ -164,6 +177,8 @@ pub struct MpcPlan {
     pub contact_frames: Vec<Vec<usize>>,
     /// Per node `0..N`: the gradient `(l_x, l_u)` of its cost at the plan (the tilt of [`Tilted`]).
     pub cost_gradients: Vec<(DVector<f64>, DVector<f64>)>,
+    /// Per node `0..N`: the plan's periodic feedback gains `K` (those of `gains.bin`, `gait walk` without MPC).
+    pub gains: Vec<DMatrix<f64>>,
 }
 
 impl MpcPlan {
@@ -216,6 +231,7 @@ impl MpcPlan {
             model,
             contact_frames,
             cost_gradients,
+            gains: periodic.gains[..n].to_vec(),
         })
     }
 
@@ -243,6 +259,14 @@ pub struct TickRecord {
     pub gaps: f64,
     /// Whether the solve ended without a numerical failure.
     pub ok: bool,
+    /// Step length of the last iteration's line search (0: every trial step was rejected and the warm start
+    /// kept).
+    #[serde(default)]
+    pub step: f64,
+    /// Largest gap of the warm start, before the iterations (the measured state against the warm start's
+    /// first state, and the appended plan nodes).
+    #[serde(default)]
+    pub gaps_start: f64,
 }
 
 /// The figures of an MPC run: deterministic per tick, and the wall time of each tick's solve apart.
@@ -315,6 +339,11 @@ pub struct Mpc {
     xr: DVector<f64>,
     dxr: DVector<f64>,
     dx: DVector<f64>,
+    /// The plan's periodic gains per cycle node.
+    plan_gains: Vec<DMatrix<f64>>,
+    /// The shifted solution's states while the warm start is rolled out (H + 1).
+    prev_xs: Vec<DVector<f64>>,
+    dx_roll: DVector<f64>,
     damping_node: Option<(usize, usize)>,
     stats: MpcStats,
     nq: usize,
@@ -466,6 +495,9 @@ impl Mpc {
             xr: DVector::zeros(nx),
             dxr: DVector::zeros(ndx),
             dx: DVector::zeros(ndx),
+            plan_gains: plan.gains.clone(),
+            prev_xs: (0..=h).map(|_| DVector::zeros(nx)).collect(),
+            dx_roll: DVector::zeros(ndx),
             damping_node: None,
             stats: MpcStats {
                 ticks: Vec::with_capacity(max_ticks),
@@ -635,6 +667,17 @@ impl Mpc {
             .collect()
     }
 
+    /// The window problem as the last tick left it (its nodes' data hold the solution's last evaluation):
+    /// read-only, for diagnostics.
+    pub fn window_problem(&self) -> &ShootingProblem {
+        &self.win
+    }
+
+    /// The current window's feedback gains `K_i` (for diagnostics).
+    pub fn solution_gains(&self) -> &[DMatrix<f64>] {
+        &self.solver.gains
+    }
+
     /// The plan's controls of the pool (2 cycles).
     pub fn pool_controls(&self) -> &[DVector<f64>] {
         &self.pool_us
@@ -665,6 +708,8 @@ impl Mpc {
         let old = self.window;
         // Window nodes whose data hold `calc` at the warm start: the ones shifted from the last tick.
         let mut evaluated = 0;
+        // Nodes at the window's end that the last solution did not hold (no gains of its own for them).
+        let mut fresh = self.h;
         match old {
             None => {
                 self.lend(None, j);
@@ -702,6 +747,7 @@ impl Mpc {
                 if !reframe {
                     evaluated = self.h - m;
                 }
+                fresh = m;
             }
         }
         self.window = Some((j, cycle));
@@ -718,10 +764,22 @@ impl Mpc {
         }
         self.win.x0.copy_from(&self.x);
         self.solver.is_feasible = false;
+        if !self.settings.gapped_start {
+            self.roll_out(fresh);
+            evaluated = self.h;
+        }
         let t0 = Instant::now();
+        let (mut step, mut gaps_start) = (0.0, f64::NAN);
+        let mut last = |info: &IterationInfo| {
+            if info.iter == 0 {
+                gaps_start = info.ffeas;
+            }
+            step = if info.accepted { info.step } else { 0.0 };
+            true
+        };
         let r = self
             .solver
-            .solve_evaluated(&mut self.win, &mut [], evaluated);
+            .solve_evaluated(&mut self.win, &mut [&mut last], evaluated);
         let secs = t0.elapsed().as_secs_f64();
         let ok = r.status != Status::NumericalFailure;
         if self.stats.ticks.len() < self.stats.ticks.capacity() {
@@ -731,6 +789,8 @@ impl Mpc {
                 cost: r.cost,
                 gaps: r.ffeas,
                 ok,
+                step,
+                gaps_start,
             });
             self.stats.seconds.push(secs);
         }
@@ -747,7 +807,11 @@ impl Mpc {
         let m = target.us.len();
         for i in 0..m {
             target.us[i].copy_from(&self.solver.us[i]);
-            target.gains[i].copy_from(&self.solver.gains[i]);
+            if self.settings.window_gains {
+                target.gains[i].copy_from(&self.solver.gains[i]);
+            } else {
+                target.gains[i].copy_from(&self.plan_gains[(j + i) % self.n]);
+            }
         }
         for i in 0..=m {
             target.xs[i].copy_from(&self.solver.xs[i]);
@@ -757,6 +821,35 @@ impl Mpc {
         target.cycle = cycle;
         target.anchor = anchor;
         self.last_tick_t = t;
+    }
+
+    /// The warm start rolled out from the measured state `x0` through the window's nodes: node `i`'s control
+    /// is the shifted solution's `u_i − K_i (x_i ⊖ x̄_i)` (`x̄` the shifted solution's states; open loop on the
+    /// plan's control for the `fresh` nodes appended at the end, which have no gains yet), clamped to the
+    /// box. The warm start is then a trajectory of the window (no gaps) and every node's data hold `calc` at
+    /// it. No allocation.
+    fn roll_out(&mut self, fresh: usize) {
+        let h = self.h;
+        let sv = &mut self.solver;
+        for i in 0..=h {
+            self.prev_xs[i].copy_from(&sv.xs[i]);
+        }
+        sv.xs[0].copy_from(&self.win.x0);
+        for i in 0..h {
+            if i + fresh < h {
+                self.state
+                    .diff(&self.prev_xs[i], &sv.xs[i], &mut self.dx_roll);
+                sv.us[i].gemv(-1.0, &sv.gains[i], &self.dx_roll, 1.0);
+                if let Some((lb, ub)) = self.win.running[i].control_bounds() {
+                    for j in 0..sv.us[i].len() {
+                        sv.us[i][j] = sv.us[i][j].clamp(lb[j], ub[j]);
+                    }
+                }
+            }
+            self.win.running[i].calc(&mut self.win.running_data[i], &sv.xs[i], Some(&sv.us[i]));
+            sv.xs[i + 1].copy_from(&self.win.running_data[i].xnext);
+        }
+        sv.is_feasible = true;
     }
 
     /// Whether a tick is due at the start of chained node `k` at time `t` (s from the walk's start).
