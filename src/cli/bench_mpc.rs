@@ -71,7 +71,6 @@ pub fn run(a: &MpcBenchArgs) -> Result<()> {
             mpc_anchor_feet: false,
             mpc_plan_contacts: false,
             mpc_plan_costate: false,
-            mpc_gapped_start: false,
             mpc_window_gains: false,
         };
         let s = args.settings()?;

@@ -51,10 +51,6 @@ pub struct MpcArgs {
     /// window's end): the formulation before the tilted windows, kept for comparison.
     #[arg(long)]
     pub mpc_plan_costate: bool,
-    /// Warm-start each MPC window with its gaps (the previous solution shifted, its first state the measured
-    /// one) instead of rolling it out from the measured state: the formulation before 2026-12-24.
-    #[arg(long)]
-    pub mpc_gapped_start: bool,
     /// Feed back with each MPC window's own Riccati gains between ticks instead of the plan's periodic gains.
     #[arg(long)]
     pub mpc_window_gains: bool,
@@ -73,7 +69,6 @@ impl MpcArgs {
             plan_contacts: self.mpc_plan_contacts,
             recalc_all: false,
             plan_costate: self.mpc_plan_costate,
-            gapped_start: self.mpc_gapped_start,
             window_gains: self.mpc_window_gains,
         };
         s.check("command line")

@@ -23,7 +23,12 @@
 //! starts, so a window shift is a whole number of nodes). Each tick: `x0` := measured state, warm start = the
 //! previous solution shifted by the nodes elapsed plus the plan's nodes at the end, at most `iters` Box-FDDP
 //! iterations. Between ticks the control at each MuJoCo step is `u*_i − K_i (x ⊖ x*_i(t))` with `i` the
-//! solution's node at that time and `x*` interpolated between its nodes. With `latency`, a tick's solution is
+//! solution's node at that time, `x*` interpolated between its nodes and `K_i` the plan's periodic gains at
+//! that node (the gains of `gait walk` without MPC). The window's own Riccati gains
+//! ([`MpcSettings::window_gains`]) are computed at the warm start, off the plan, where the stiff barriers of
+//! the gait problem (ground clearance, friction cone and centre of pressure, a few mm or N wide) change their
+//! curvature by orders of magnitude: measured on s04, rows of them 10³ N·m per unit away from the plan's, and
+//! s02 and s04 fell with them undisturbed (docs/notes/mpcbody.md). With `latency`, a tick's solution is
 //! applied from the next tick on (a controller that needs one tick to solve).
 //!
 //! Synchronous and deterministic: the solver runs serially or node-parallel (identical results), and the
@@ -80,12 +85,6 @@ pub struct MpcSettings {
     /// is not a local model of its cost and the MPC leaves the plan (docs/notes/mpcfix.md).
     #[serde(default)]
     pub plan_costate: bool,
-    /// Warm-start each window with its gaps (the previous solution shifted, its first state replaced by the
-    /// measured one), as before 2026-12-24. Off by default: the warm start is rolled out from the measured
-    /// state through the window's model under the previous solution's feedback policy, so that it has no
-    /// gaps (docs/notes/mpcbody.md).
-    #[serde(default)]
-    pub gapped_start: bool,
     /// Feed back with the window solution's own Riccati gains between ticks. Off by default: the applied law
     /// is `u = u_i − K*_i (x ⊖ x_i)` with the window's solution `(x_i, u_i)` and the plan's periodic gains
     /// `K*` at that node (docs/notes/mpcbody.md).
@@ -105,7 +104,6 @@ impl Default for MpcSettings {
             plan_contacts: false,
             recalc_all: false,
             plan_costate: false,
-            gapped_start: false,
             window_gains: false,
         }
     }
@@ -341,9 +339,6 @@ pub struct Mpc {
     dx: DVector<f64>,
     /// The plan's periodic gains per cycle node.
     plan_gains: Vec<DMatrix<f64>>,
-    /// The shifted solution's states while the warm start is rolled out (H + 1).
-    prev_xs: Vec<DVector<f64>>,
-    dx_roll: DVector<f64>,
     damping_node: Option<(usize, usize)>,
     stats: MpcStats,
     nq: usize,
@@ -496,8 +491,6 @@ impl Mpc {
             dxr: DVector::zeros(ndx),
             dx: DVector::zeros(ndx),
             plan_gains: plan.gains.clone(),
-            prev_xs: (0..=h).map(|_| DVector::zeros(nx)).collect(),
-            dx_roll: DVector::zeros(ndx),
             damping_node: None,
             stats: MpcStats {
                 ticks: Vec::with_capacity(max_ticks),
@@ -708,8 +701,6 @@ impl Mpc {
         let old = self.window;
         // Window nodes whose data hold `calc` at the warm start: the ones shifted from the last tick.
         let mut evaluated = 0;
-        // Nodes at the window's end that the last solution did not hold (no gains of its own for them).
-        let mut fresh = self.h;
         match old {
             None => {
                 self.lend(None, j);
@@ -747,7 +738,6 @@ impl Mpc {
                 if !reframe {
                     evaluated = self.h - m;
                 }
-                fresh = m;
             }
         }
         self.window = Some((j, cycle));
@@ -764,10 +754,6 @@ impl Mpc {
         }
         self.win.x0.copy_from(&self.x);
         self.solver.is_feasible = false;
-        if !self.settings.gapped_start {
-            self.roll_out(fresh);
-            evaluated = self.h;
-        }
         let t0 = Instant::now();
         let (mut step, mut gaps_start) = (0.0, f64::NAN);
         let mut last = |info: &IterationInfo| {
@@ -821,35 +807,6 @@ impl Mpc {
         target.cycle = cycle;
         target.anchor = anchor;
         self.last_tick_t = t;
-    }
-
-    /// The warm start rolled out from the measured state `x0` through the window's nodes: node `i`'s control
-    /// is the shifted solution's `u_i − K_i (x_i ⊖ x̄_i)` (`x̄` the shifted solution's states; open loop on the
-    /// plan's control for the `fresh` nodes appended at the end, which have no gains yet), clamped to the
-    /// box. The warm start is then a trajectory of the window (no gaps) and every node's data hold `calc` at
-    /// it. No allocation.
-    fn roll_out(&mut self, fresh: usize) {
-        let h = self.h;
-        let sv = &mut self.solver;
-        for i in 0..=h {
-            self.prev_xs[i].copy_from(&sv.xs[i]);
-        }
-        sv.xs[0].copy_from(&self.win.x0);
-        for i in 0..h {
-            if i + fresh < h {
-                self.state
-                    .diff(&self.prev_xs[i], &sv.xs[i], &mut self.dx_roll);
-                sv.us[i].gemv(-1.0, &sv.gains[i], &self.dx_roll, 1.0);
-                if let Some((lb, ub)) = self.win.running[i].control_bounds() {
-                    for j in 0..sv.us[i].len() {
-                        sv.us[i][j] = sv.us[i][j].clamp(lb[j], ub[j]);
-                    }
-                }
-            }
-            self.win.running[i].calc(&mut self.win.running_data[i], &sv.xs[i], Some(&sv.us[i]));
-            sv.xs[i + 1].copy_from(&self.win.running_data[i].xnext);
-        }
-        sv.is_feasible = true;
     }
 
     /// Whether a tick is due at the start of chained node `k` at time `t` (s from the walk's start).
