@@ -1,7 +1,8 @@
 //! The receding-horizon controller (`gait walk --mpc`) on s01's periodic plan (today's `walking` preset), without
 //! MuJoCo: started on the plan it reproduces the plan (every window's nodes are tilted by their cost gradient
 //! at the plan and its terminal cost-to-go has zero gradient, so the plan is a stationary point of every
-//! window with zero costates), a tick allocates nothing, and the same inputs give the same bits.
+//! window with zero costates), between ticks it feeds back with the plan's periodic gains, a tick allocates
+//! nothing, and the same inputs give the same bits.
 
 mod common;
 
@@ -157,10 +158,63 @@ fn mpc_on_the_plan_reproduces_it_allocates_nothing_per_tick_and_is_deterministic
     assert_eq!(a, b, "two runs differ");
     assert_eq!(a, c, "reusing the shifted nodes' data changes the result");
 
+    // Between ticks the applied law is `u_i − K*_i (x ⊖ x_i)`: the window's solution `(x_i, u_i)` with the plan's
+    // periodic gains `K*` (those of gains.bin), not the window's own Riccati gains, which the stiff barriers
+    // make swing off the plan (docs/notes/mpcbody.md). Checked off the plan, where the two gains differ.
+    let k = 30;
+    let mut x = state(&plan, k);
+    x[2] += 0.004;
+    x[7 + 2] += 0.03;
+    let mut x2 = x.clone();
+    x2[1] += 0.002;
+    x2[7 + 5] -= 0.01;
+    x2[mp.state.nx() - 10] += 0.3;
+    let kmax = plan.gains.k[k].amax();
+    let dk = (&mp.gains[k] - &plan.gains.k[k]).amax();
+    assert!(
+        dk <= 1e-9 * kmax,
+        "MpcPlan's periodic gains are not gains.bin's: {dk:e}"
+    );
+    let mut applied = Vec::new();
+    for window_gains in [false, true] {
+        let st = MpcSettings {
+            window_gains,
+            ..MpcSettings::default()
+        };
+        let mut m = Mpc::new(&mp, &st, 10).unwrap();
+        let mut u = DVector::zeros(plan.traj.tau[0].len());
+        let mut d = vec![0.0; u.len()];
+        let t = plan.traj.time[k];
+        m.control_at(k, t, true, &x, &mut u, &mut d);
+        // The same time, not a node start: no new tick, the reference is the solution's first state.
+        m.control_at(k, t, false, &x2, &mut u, &mut d);
+        let (xs, us, _) = m.solution();
+        let mut dx = DVector::zeros(mp.state.ndx());
+        mp.state.diff(&xs[0], &x2, &mut dx);
+        let gains = if window_gains {
+            m.solution_gains()[0].clone()
+        } else {
+            plan.gains.k[k].clone()
+        };
+        let expected = &us[0] - &gains * &dx;
+        let e = (&u - &expected).amax();
+        assert!(
+            e < 1e-9 * expected.amax(),
+            "window_gains {window_gains}: the applied control is not u_0 - K dx ({e:e} N·m off)"
+        );
+        let nv = mp.state.ndx() / 2;
+        for (j, dj) in d.iter().enumerate() {
+            assert_eq!(*dj, gains[(j, nv + 6 + j)].max(0.0), "damping of joint {j}");
+        }
+        applied.push(u);
+    }
+    let diff = (&applied[0] - &applied[1]).amax();
+    eprintln!("off the plan: plan's gains and window's gains apply controls {diff:.3e} N·m apart");
+    assert!(diff > 1e-6, "the two feedback gains gave the same control");
+
     // Off-target landing: the body moved 2 cm forward and 1 cm left at tick k. Every stance of the window
     // that has begun by k is moved by that landing error (x, y; the plan's height), every later one
     // stays at the plan's placement; with `plan_contacts`, all at the plan's.
-    let k = 30;
     let mut x = state(&plan, k);
     x[0] += 0.02;
     x[1] += 0.01;
