@@ -159,7 +159,7 @@ fn mpc_on_the_plan_reproduces_it_allocates_nothing_per_tick_and_is_deterministic
     assert_eq!(a, c, "reusing the shifted nodes' data changes the result");
 
     // Between ticks the applied law is `u_i − K*_i (x ⊖ x_i)`: the window's solution `(x_i, u_i)` with the plan's
-    // periodic gains `K*` (those of gains.bin), not the window's own Riccati gains, which the stiff barriers
+    // periodic gains `K*` (gains.bin's to 1e-9; recomputed on the rebuilt problem, so not bit for bit), not the window's own Riccati gains, which the stiff barriers
     // make swing off the plan (docs/notes/mpcbody.md). Checked off the plan, where the two gains differ.
     let k = 30;
     let mut x = state(&plan, k);
@@ -194,7 +194,7 @@ fn mpc_on_the_plan_reproduces_it_allocates_nothing_per_tick_and_is_deterministic
         let gains = if window_gains {
             m.solution_gains()[0].clone()
         } else {
-            plan.gains.k[k].clone()
+            mp.gains[k].clone()
         };
         let expected = &us[0] - &gains * &dx;
         let e = (&u - &expected).amax();
