@@ -262,7 +262,7 @@ pub struct TickRecord {
     #[serde(default)]
     pub step: f64,
     /// Largest gap of the warm start, before the iterations (the measured state against the warm start's
-    /// first state, and the appended plan nodes).
+    /// first state, and the appended plan nodes; 0 when no iteration ran).
     #[serde(default)]
     pub gaps_start: f64,
 }
@@ -660,12 +660,6 @@ impl Mpc {
             .collect()
     }
 
-    /// The window problem as the last tick left it (its nodes' data hold the solution's last evaluation):
-    /// read-only, for diagnostics.
-    pub fn window_problem(&self) -> &ShootingProblem {
-        &self.win
-    }
-
     /// The current window's feedback gains `K_i` (for diagnostics).
     pub fn solution_gains(&self) -> &[DMatrix<f64>] {
         &self.solver.gains
@@ -755,7 +749,7 @@ impl Mpc {
         self.win.x0.copy_from(&self.x);
         self.solver.is_feasible = false;
         let t0 = Instant::now();
-        let (mut step, mut gaps_start) = (0.0, f64::NAN);
+        let (mut step, mut gaps_start) = (0.0, 0.0);
         let mut last = |info: &IterationInfo| {
             if info.iter == 0 {
                 gaps_start = info.ffeas;
