@@ -51,6 +51,9 @@ pub struct MpcArgs {
     /// window's end): the formulation before the tilted windows, kept for comparison.
     #[arg(long)]
     pub mpc_plan_costate: bool,
+    /// Feed back with each MPC window's own Riccati gains between ticks instead of the plan's periodic gains.
+    #[arg(long)]
+    pub mpc_window_gains: bool,
 }
 
 impl MpcArgs {
@@ -66,6 +69,7 @@ impl MpcArgs {
             plan_contacts: self.mpc_plan_contacts,
             recalc_all: false,
             plan_costate: self.mpc_plan_costate,
+            window_gains: self.mpc_window_gains,
         };
         s.check("command line")
             .map_err(|e| super::exit::bad_input(format!("--{e}")))?;

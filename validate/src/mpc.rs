@@ -23,7 +23,12 @@
 //! starts, so a window shift is a whole number of nodes). Each tick: `x0` := measured state, warm start = the
 //! previous solution shifted by the nodes elapsed plus the plan's nodes at the end, at most `iters` Box-FDDP
 //! iterations. Between ticks the control at each MuJoCo step is `u*_i − K_i (x ⊖ x*_i(t))` with `i` the
-//! solution's node at that time and `x*` interpolated between its nodes. With `latency`, a tick's solution is
+//! solution's node at that time, `x*` interpolated between its nodes and `K_i` the plan's periodic gains at
+//! that node (the gains of `gait walk` without MPC). The window's own Riccati gains
+//! ([`MpcSettings::window_gains`]) are computed at the warm start, off the plan, where the stiff barriers of
+//! the gait problem (ground clearance, friction cone and centre of pressure, a few mm or N wide) change their
+//! curvature by orders of magnitude: measured on s04, rows of them 10³ N·m per unit away from the plan's, and
+//! s02 and s04 fell with them undisturbed (docs/notes/mpcbody.md). With `latency`, a tick's solution is
 //! applied from the next tick on (a controller that needs one tick to solve).
 //!
 //! Synchronous and deterministic: the solver runs serially or node-parallel (identical results), and the
@@ -35,7 +40,7 @@ use gait_optimizer::algorithms::{forward_kinematics, update_frame_placements};
 use gait_optimizer::multibody::{Data, Model};
 use gait_optimizer::ocp::receding::{QuadraticValue, Shifted, Tilted};
 use gait_optimizer::ocp::{ActionData, ActionModel, ShootingProblem, State};
-use gait_optimizer::solvers::{Settings, Solver, SolverKind, Status};
+use gait_optimizer::solvers::{IterationInfo, Settings, Solver, SolverKind, Status};
 use nalgebra::{DMatrix, DVector, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
@@ -80,6 +85,11 @@ pub struct MpcSettings {
     /// is not a local model of its cost and the MPC leaves the plan (docs/notes/mpcfix.md).
     #[serde(default)]
     pub plan_costate: bool,
+    /// Feed back with the window solution's own Riccati gains between ticks. Off by default: the applied law
+    /// is `u = u_i − K*_i (x ⊖ x_i)` with the window's solution `(x_i, u_i)` and the plan's periodic gains
+    /// `K*` at that node (docs/notes/mpcbody.md).
+    #[serde(default)]
+    pub window_gains: bool,
 }
 
 impl Default for MpcSettings {
@@ -94,6 +104,7 @@ impl Default for MpcSettings {
             plan_contacts: false,
             recalc_all: false,
             plan_costate: false,
+            window_gains: false,
         }
     }
 }
@@ -164,6 +175,8 @@ pub struct MpcPlan {
     pub contact_frames: Vec<Vec<usize>>,
     /// Per node `0..N`: the gradient `(l_x, l_u)` of its cost at the plan (the tilt of [`Tilted`]).
     pub cost_gradients: Vec<(DVector<f64>, DVector<f64>)>,
+    /// Per node `0..N`: the plan's periodic feedback gains `K` (those of `gains.bin`, `gait walk` without MPC).
+    pub gains: Vec<DMatrix<f64>>,
 }
 
 impl MpcPlan {
@@ -216,6 +229,7 @@ impl MpcPlan {
             model,
             contact_frames,
             cost_gradients,
+            gains: periodic.gains[..n].to_vec(),
         })
     }
 
@@ -243,6 +257,14 @@ pub struct TickRecord {
     pub gaps: f64,
     /// Whether the solve ended without a numerical failure.
     pub ok: bool,
+    /// Step length of the last iteration's line search (0: every trial step was rejected and the warm start
+    /// kept).
+    #[serde(default)]
+    pub step: f64,
+    /// Largest gap of the warm start, before the iterations (the measured state against the warm start's
+    /// first state, and the appended plan nodes; 0 when no iteration ran).
+    #[serde(default)]
+    pub gaps_start: f64,
 }
 
 /// The figures of an MPC run: deterministic per tick, and the wall time of each tick's solve apart.
@@ -315,6 +337,8 @@ pub struct Mpc {
     xr: DVector<f64>,
     dxr: DVector<f64>,
     dx: DVector<f64>,
+    /// The plan's periodic gains per cycle node.
+    plan_gains: Vec<DMatrix<f64>>,
     damping_node: Option<(usize, usize)>,
     stats: MpcStats,
     nq: usize,
@@ -466,6 +490,7 @@ impl Mpc {
             xr: DVector::zeros(nx),
             dxr: DVector::zeros(ndx),
             dx: DVector::zeros(ndx),
+            plan_gains: plan.gains.clone(),
             damping_node: None,
             stats: MpcStats {
                 ticks: Vec::with_capacity(max_ticks),
@@ -635,6 +660,11 @@ impl Mpc {
             .collect()
     }
 
+    /// The current window's feedback gains `K_i` (for diagnostics).
+    pub fn solution_gains(&self) -> &[DMatrix<f64>] {
+        &self.solver.gains
+    }
+
     /// The plan's controls of the pool (2 cycles).
     pub fn pool_controls(&self) -> &[DVector<f64>] {
         &self.pool_us
@@ -719,9 +749,17 @@ impl Mpc {
         self.win.x0.copy_from(&self.x);
         self.solver.is_feasible = false;
         let t0 = Instant::now();
+        let (mut step, mut gaps_start) = (0.0, 0.0);
+        let mut last = |info: &IterationInfo| {
+            if info.iter == 0 {
+                gaps_start = info.ffeas;
+            }
+            step = if info.accepted { info.step } else { 0.0 };
+            true
+        };
         let r = self
             .solver
-            .solve_evaluated(&mut self.win, &mut [], evaluated);
+            .solve_evaluated(&mut self.win, &mut [&mut last], evaluated);
         let secs = t0.elapsed().as_secs_f64();
         let ok = r.status != Status::NumericalFailure;
         if self.stats.ticks.len() < self.stats.ticks.capacity() {
@@ -731,6 +769,8 @@ impl Mpc {
                 cost: r.cost,
                 gaps: r.ffeas,
                 ok,
+                step,
+                gaps_start,
             });
             self.stats.seconds.push(secs);
         }
@@ -747,7 +787,11 @@ impl Mpc {
         let m = target.us.len();
         for i in 0..m {
             target.us[i].copy_from(&self.solver.us[i]);
-            target.gains[i].copy_from(&self.solver.gains[i]);
+            if self.settings.window_gains {
+                target.gains[i].copy_from(&self.solver.gains[i]);
+            } else {
+                target.gains[i].copy_from(&self.plan_gains[(j + i) % self.n]);
+            }
         }
         for i in 0..=m {
             target.xs[i].copy_from(&self.solver.xs[i]);
