@@ -100,6 +100,15 @@ pub struct Weights {
     /// Not in the paper: its proposed knee-extension cost.
     #[serde(default)]
     pub knee_impact: f64,
+    /// The loading ramp: for `loading_ramp_time` after each heel strike, the landing foot's vertical force
+    /// under an upper barrier rising from 0 to one body weight (0, absent from a preset: off;
+    /// docs/kinetics.md). Not in the paper.
+    #[serde(default)]
+    pub loading_ramp: f64,
+    /// Each foot's vertical force under an upper barrier at `force_cap_bw` body weights (0, absent from a
+    /// preset: off; docs/kinetics.md). Not in the paper.
+    #[serde(default)]
+    pub force_cap: f64,
 }
 
 /// Which coordinates of a CoM target are taken from the subject's model in the target posture.
@@ -221,6 +230,14 @@ pub struct ProblemConfig {
     /// gives −16.8 °/BW by least squares (r = −0.95, docs/slip.md). Absent from a preset: 0.
     #[serde(default)]
     pub knee_impact_gain_deg_per_bw: f64,
+    /// How long (s) the loading ramp (weight `loading_ramp`) takes to reach one body weight after a heel
+    /// strike. Absent from a preset: 0 (off).
+    #[serde(default)]
+    pub loading_ramp_time: f64,
+    /// The force cap (weight `force_cap`): the largest vertical force of one foot, in body weights. Absent
+    /// from a preset: 0 (off).
+    #[serde(default)]
+    pub force_cap_bw: f64,
     /// The cycle's contacts closed one stride ahead along x (with `periodic`, so that the periodic cost can be
     /// met): the leading foot's last landing and the trailing toe of phase 1 moved (horizontally), and the
     /// terminal landing is phase 1's contacts one stride ahead exactly. The trial's
@@ -457,6 +474,34 @@ impl ProblemConfig {
                 "knee_impact_gain_deg_per_bw",
                 self.knee_impact_gain_deg_per_bw.to_string(),
                 "must be finite, within [-90, 90] degrees per body weight",
+            ));
+        }
+        if !(self.loading_ramp_time >= 0.0 && self.loading_ramp_time <= 0.5) {
+            return Err(bad(
+                "loading_ramp_time",
+                self.loading_ramp_time.to_string(),
+                "must be in [0, 0.5] s",
+            ));
+        }
+        if self.weights.loading_ramp > 0.0 && self.loading_ramp_time <= 0.0 {
+            return Err(bad(
+                "loading_ramp_time",
+                self.loading_ramp_time.to_string(),
+                "must be positive when weights.loading_ramp is",
+            ));
+        }
+        if !(self.force_cap_bw >= 0.0 && self.force_cap_bw <= 10.0) {
+            return Err(bad(
+                "force_cap_bw",
+                self.force_cap_bw.to_string(),
+                "must be in [0, 10] body weights",
+            ));
+        }
+        if self.weights.force_cap > 0.0 && self.force_cap_bw <= 0.0 {
+            return Err(bad(
+                "force_cap_bw",
+                self.force_cap_bw.to_string(),
+                "must be positive when weights.force_cap is",
             ));
         }
         if !(self.velocity_limit > 0.0 && self.velocity_limit.is_finite()) {

@@ -24,7 +24,7 @@ use crate::ocp::contact_fwd::NamedContact;
 use crate::ocp::costs::residuals::{
     MotionPart, ResidualComPosition, ResidualContactForce, ResidualContactFrictionCone,
     ResidualControl, ResidualFramePlacement, ResidualFrameTranslation, ResidualFrameVelocity,
-    ResidualKneeImpact, ResidualSlipForce, ResidualState, SlipLeg,
+    ResidualKneeImpact, ResidualSlipForce, ResidualState, ResidualVerticalForce, SlipLeg,
 };
 use crate::ocp::costs::{Activation, CostItem, CostSum, Residual};
 use crate::spatial::Motion;
@@ -98,6 +98,14 @@ pub const TERMS: &[CostTerm] = &[
     CostTerm {
         name: "knee_impact",
         items: knee_impact,
+    },
+    CostTerm {
+        name: "loading_ramp",
+        items: loading_ramp,
+    },
+    CostTerm {
+        name: "force_cap",
+        items: force_cap,
     },
 ];
 
@@ -759,6 +767,99 @@ fn knee_impact(c: &NodeContext) -> Vec<CostItem> {
         Activation::Quadratic,
         w,
     )]
+}
+
+/// Width (body weights) over which the loading ramp's and the force cap's barriers are smoothed: a hundredth of
+/// the body weight, well below the 0.1 BW the caps are read to.
+pub const FORCE_BARRIER_SMOOTHING_BW: f64 = 0.01;
+
+/// An upper barrier `r ≤ ub` (body weights) on a one-row force residual.
+fn below(ub: f64) -> Activation {
+    Activation::barrier(
+        DVector::from_element(1, f64::NEG_INFINITY),
+        DVector::from_element(1, ub),
+        FORCE_BARRIER_SMOOTHING_BW,
+    )
+}
+
+/// The time (s) since `side`'s foot touched down at node `k`, from the start of the latest `landing_toes`
+/// phase where that foot's heel lands (the cycle's last one, a cycle earlier, before the first), at the middle
+/// of the node's interval (the force acts over it). `None` if the pattern has no heel strike of that foot.
+pub(super) fn time_since_touchdown(
+    pattern: &GaitPattern,
+    layout: &Layout,
+    k: usize,
+    side: Side,
+) -> Option<f64> {
+    let node = &layout.nodes[k];
+    let t = node.time + 0.5 * node.dt;
+    let cycle: f64 = pattern.phases.iter().map(|p| p.duration).sum();
+    let strikes: Vec<f64> = pattern
+        .phases
+        .iter()
+        .enumerate()
+        .filter(|(_, ph)| ph.kind == PhaseKind::LandingToes && ph.swing == side)
+        .map(|(p, _)| layout.nodes[layout.phase_nodes[p].0].time)
+        .collect();
+    let last = *strikes.last()?;
+    let before = strikes.iter().rev().find(|&&ts| ts <= t).copied();
+    Some(t - before.unwrap_or(last - cycle))
+}
+
+/// `loading_ramp_<side>` (running nodes, `loading_ramp` > 0): for `loading_ramp_time` after a foot's heel
+/// strike, an upper barrier on that foot's vertical force (all its contacts, body weights) that rises linearly
+/// from 0 to one body weight: people load the landing foot over tens of milliseconds, the plan's rigid heel
+/// takes the whole load at its first node (docs/kinetics.md).
+fn loading_ramp(c: &NodeContext) -> Vec<CostItem> {
+    let config = c.config();
+    let (w, time) = (config.weights.loading_ramp, config.loading_ramp_time);
+    if c.terminal || w <= 0.0 || time <= 0.0 {
+        return Vec::new();
+    }
+    let mut out = Vec::new();
+    for side in [Side::Right, Side::Left] {
+        let Some(tau) = time_since_touchdown(c.inputs.pattern, c.inputs.layout, c.k, side) else {
+            continue;
+        };
+        let contacts = foot_contacts(&c.inputs.phase_contacts[c.phase], side);
+        if tau >= time || contacts.is_empty() {
+            continue;
+        }
+        let r = ResidualVerticalForce::new(c.model(), contacts);
+        out.push(item(
+            format!("loading_ramp_{}", side.suffix()),
+            Box::new(r),
+            below(tau / time),
+            w,
+        ));
+    }
+    out
+}
+
+/// `force_cap_<side>` (running nodes, `force_cap` > 0): an upper barrier at `force_cap_bw` body weights on each
+/// foot's vertical force (all its contacts): people's single-foot force peaks near 1.1–1.2 BW at this speed
+/// (docs/kinetics.md).
+fn force_cap(c: &NodeContext) -> Vec<CostItem> {
+    let config = c.config();
+    let w = config.weights.force_cap;
+    if c.terminal || w <= 0.0 || config.force_cap_bw <= 0.0 {
+        return Vec::new();
+    }
+    let mut out = Vec::new();
+    for side in [Side::Right, Side::Left] {
+        let contacts = foot_contacts(&c.inputs.phase_contacts[c.phase], side);
+        if contacts.is_empty() {
+            continue;
+        }
+        let r = ResidualVerticalForce::new(c.model(), contacts);
+        out.push(item(
+            format!("force_cap_{}", side.suffix()),
+            Box::new(r),
+            below(config.force_cap_bw),
+            w,
+        ));
+    }
+    out
 }
 
 /// The posture residual's weights per tangent row: base translation 0, the trunk (pelvis orientation and

@@ -1,10 +1,11 @@
 //! Residuals that tie the contact forces to the walker's body: the bipedal SLIP's spring force on the CoM
-//! ([`ResidualSlipForce`]) and the knee's flexion under the impact's vertical force ([`ResidualKneeImpact`]).
+//! ([`ResidualSlipForce`]), the knee's flexion under the impact's vertical force ([`ResidualKneeImpact`]) and a
+//! foot's vertical force in body weights ([`ResidualVerticalForce`], the loading ramp and force cap).
 //!
-//! Both read the world-aligned total force of a set of the node's contacts, `F = Σ R_k λ_k[0..3]` (`R_k` the
+//! All three read the world-aligned total force of a set of the node's contacts, `F = Σ R_k λ_k[0..3]` (`R_k` the
 //! contact frame's rotation, `λ_k` its force in the frame, LOCAL), and its derivatives
 //! `∂F/∂q = Σ R_k (∂λ_k/∂q − [λ_k]× J_ω,k)`, `∂F/∂(v, τ) = Σ R_k ∂λ_k/∂(v, τ)` (as the world-aligned friction
-//! cone). Docs and measurements: `docs/slip.md`.
+//! cone). Docs and measurements: `docs/slip.md`, `docs/kinetics.md`.
 
 use std::sync::Arc;
 
@@ -358,3 +359,80 @@ impl ResidualModel for ResidualKneeImpact {
 }
 
 impl ResidualStructure for ResidualKneeImpact {}
+
+/// `r = F_z / (m g)`: the vertical world force of a set of the node's contacts (one foot's), in body weights.
+/// Under an upper barrier it caps a foot's load: the loading ramp after a heel strike and the per-foot cap
+/// (docs/kinetics.md).
+#[derive(Serialize)]
+pub struct ResidualVerticalForce {
+    /// `vertical_force` (in `problem.json`).
+    pub kind: &'static str,
+    /// The model (sizes the workspace).
+    #[serde(skip)]
+    pub model: Arc<Model>,
+    /// Indices of the contacts in the node's contact list.
+    pub contacts: Vec<usize>,
+    /// Body weight `m g` (N).
+    pub body_weight: f64,
+}
+
+impl ResidualVerticalForce {
+    /// The vertical force of `contacts` of `model`, in its body weights.
+    pub fn new(model: Arc<Model>, contacts: Vec<usize>) -> Self {
+        let mass: f64 = model.inertias.iter().map(|i| i.mass).sum();
+        ResidualVerticalForce {
+            kind: "vertical_force",
+            model,
+            contacts,
+            body_weight: mass * crate::gait::slip::GRAVITY,
+        }
+    }
+}
+
+impl ResidualModel for ResidualVerticalForce {
+    type Workspace = ForceWs;
+
+    fn nr(&self) -> usize {
+        1
+    }
+
+    fn depends_on_u(&self) -> bool {
+        true
+    }
+
+    fn create_workspace(&self) -> ForceWs {
+        ForceWs::new(&self.model)
+    }
+
+    fn calc(
+        &self,
+        r: &mut DVector<f64>,
+        _ws: &mut ForceWs,
+        _x: &DVector<f64>,
+        _u: Option<&DVector<f64>>,
+        s: &Shared,
+    ) {
+        r[0] = world_force(s, &self.contacts, "ResidualVerticalForce").z / self.body_weight;
+    }
+
+    fn calc_diff(
+        &self,
+        rx: &mut DMatrix<f64>,
+        ru: &mut DMatrix<f64>,
+        ws: &mut ForceWs,
+        _x: &DVector<f64>,
+        _u: Option<&DVector<f64>>,
+        s: &Shared,
+    ) {
+        world_force_diff(s, &self.contacts, ws, "ResidualVerticalForce");
+        let w = 1.0 / self.body_weight;
+        for col in 0..rx.ncols() {
+            rx[(0, col)] = w * ws.df[(2, col)];
+        }
+        for col in 0..ru.ncols() {
+            ru[(0, col)] = w * ws.dfu[(2, col)];
+        }
+    }
+}
+
+impl ResidualStructure for ResidualVerticalForce {}

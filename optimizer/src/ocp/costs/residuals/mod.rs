@@ -7,7 +7,7 @@ mod multibody;
 
 pub use basic::{ResidualControl, ResidualState};
 pub use contact::{ResidualContactForce, ResidualContactFrictionCone};
-pub use gait::{ResidualKneeImpact, ResidualSlipForce, SlipLeg};
+pub use gait::{ResidualKneeImpact, ResidualSlipForce, ResidualVerticalForce, SlipLeg};
 pub use multibody::{
     MotionPart, ResidualComPosition, ResidualFramePlacement, ResidualFrameTranslation,
     ResidualFrameVelocity,
