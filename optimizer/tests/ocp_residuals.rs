@@ -1586,3 +1586,49 @@ fn slip_and_knee_impact_residuals_match_finite_differences() {
     }
     eprintln!("worst relative error (slip, knee impact): {worst:.2e}");
 }
+
+/// The vertical-force residual of the loading ramp and force cap (docs/kinetics.md) against finite differences,
+/// on every contact set, for each contact alone and for all of them (a foot's set); its value is the contacts'
+/// world vertical force in body weights.
+#[test]
+fn vertical_force_residual_matches_finite_differences() {
+    use gait_optimizer::ocp::costs::residuals::ResidualVerticalForce;
+    let model = subject();
+    let mut r = rng(78);
+    let mass: f64 = model.inertias.iter().map(|i| i.mass).sum();
+    let mut worst: f64 = 0.0;
+    for spec in contact_specs() {
+        for _ in 0..2 {
+            let x = random_x(&model, &mut r);
+            let (q, _) = split(&model, &x);
+            let contacts = contacts_at(&model, &q, &spec, &mut r);
+            let u = DVector::from_fn(model.nu(), |_, _| r.gen_range(-20.0..20.0));
+            let mut node = Node::new(model.clone(), contacts.clone());
+            node.run(Mode::Contact, &x, &u, false);
+            let mut sets: Vec<Vec<usize>> = (0..contacts.len()).map(|k| vec![k]).collect();
+            sets.push((0..contacts.len()).collect());
+            let mut total = 0.0;
+            for set in sets {
+                let res = ResidualVerticalForce::new(model.clone(), set.clone());
+                let e = check_residual("vertical_force", &mut node, Mode::Contact, &res, &x, &u);
+                worst = worst.max(e);
+                let mut ws = res.create_workspace();
+                let val = node.value(Mode::Contact, &res, ws.as_mut(), &x, &u);
+                assert!(val[0].is_finite());
+                assert!(
+                    (res.body_weight - mass * gait_optimizer::gait::slip::GRAVITY).abs() < 1e-9
+                );
+                if set.len() == 1 {
+                    total += val[0];
+                } else {
+                    // The set's force is the sum of its contacts'.
+                    assert!(
+                        (val[0] - total).abs() < 1e-9 * (1.0 + total.abs()),
+                        "{val} vs {total}"
+                    );
+                }
+            }
+        }
+    }
+    eprintln!("worst relative error (vertical force): {worst:.2e}");
+}

@@ -1,6 +1,6 @@
 //! The problem's configuration: every option and cost weight of the gait problem, as concrete values.
 //!
-//! A configuration is layered: a preset file (`models/presets/{paper,physical,walking}.toml`, compiled in, or
+//! A configuration is layered: a preset file (`models/presets/{paper,physical,walking,…}.toml`, compiled in, or
 //! any file that sets every field) → the gait file's `[problem]` table (single fields; `weights` field by field,
 //! every other table as a whole) → the command line. [`ProblemConfig::check`] refuses values that cannot make a
 //! problem, naming the field. The measurements behind each preset value are in `docs/experiments.md`.
@@ -14,7 +14,7 @@ use super::GaitProblemError;
 use crate::solvers::{Settings, SolverKind};
 
 /// The presets compiled into the binary: name and file text.
-pub const PRESETS: [(&str, &str); 6] = [
+pub const PRESETS: [(&str, &str); 7] = [
     (
         "paper",
         include_str!("../../../../models/presets/paper.toml"),
@@ -35,6 +35,10 @@ pub const PRESETS: [(&str, &str); 6] = [
     (
         "slip_knee",
         include_str!("../../../../models/presets/slip_knee.toml"),
+    ),
+    (
+        "kinetic",
+        include_str!("../../../../models/presets/kinetic.toml"),
     ),
 ];
 
@@ -109,6 +113,11 @@ pub struct Weights {
     /// preset: off; docs/kinetics.md). Not in the paper.
     #[serde(default)]
     pub force_cap: f64,
+}
+
+/// The default of [`ProblemConfig::force_smoothing_bw`] (body weights).
+fn default_force_smoothing_bw() -> f64 {
+    0.05
 }
 
 /// Which coordinates of a CoM target are taken from the subject's model in the target posture.
@@ -238,6 +247,12 @@ pub struct ProblemConfig {
     /// from a preset: 0 (off).
     #[serde(default)]
     pub force_cap_bw: f64,
+    /// Width (body weights) over which the loading ramp's and the force cap's barriers are smoothed (0: the
+    /// plain quadratic barrier). The minimizer sits a few widths below the bound, so the width also lowers the
+    /// effective cap; a sharp barrier (0.01 BW) made MuJoCo's closed loop slide the trailing toe by 2–2.6 cm on
+    /// five of nine subjects, 0.05 BW none (docs/kinetics.md). Absent from a preset: 0.05.
+    #[serde(default = "default_force_smoothing_bw")]
+    pub force_smoothing_bw: f64,
     /// The cycle's contacts closed one stride ahead along x (with `periodic`, so that the periodic cost can be
     /// met): the leading foot's last landing and the trailing toe of phase 1 moved (horizontally), and the
     /// terminal landing is phase 1's contacts one stride ahead exactly. The trial's
@@ -488,6 +503,13 @@ impl ProblemConfig {
                 "loading_ramp_time",
                 self.loading_ramp_time.to_string(),
                 "must be positive when weights.loading_ramp is",
+            ));
+        }
+        if !(self.force_smoothing_bw >= 0.0 && self.force_smoothing_bw <= 1.0) {
+            return Err(bad(
+                "force_smoothing_bw",
+                self.force_smoothing_bw.to_string(),
+                "must be in [0, 1] body weights",
             ));
         }
         if !(self.force_cap_bw >= 0.0 && self.force_cap_bw <= 10.0) {

@@ -769,16 +769,12 @@ fn knee_impact(c: &NodeContext) -> Vec<CostItem> {
     )]
 }
 
-/// Width (body weights) over which the loading ramp's and the force cap's barriers are smoothed: a hundredth of
-/// the body weight, well below the 0.1 BW the caps are read to.
-pub const FORCE_BARRIER_SMOOTHING_BW: f64 = 0.01;
-
-/// An upper barrier `r ≤ ub` (body weights) on a one-row force residual.
-fn below(ub: f64) -> Activation {
+/// An upper barrier `r ≤ ub` (body weights) on a one-row force residual, smoothed over `force_smoothing_bw`.
+fn below(c: &NodeContext, ub: f64) -> Activation {
     Activation::barrier(
         DVector::from_element(1, f64::NEG_INFINITY),
         DVector::from_element(1, ub),
-        FORCE_BARRIER_SMOOTHING_BW,
+        c.config().force_smoothing_bw,
     )
 }
 
@@ -829,7 +825,7 @@ fn loading_ramp(c: &NodeContext) -> Vec<CostItem> {
         out.push(item(
             format!("loading_ramp_{}", side.suffix()),
             Box::new(r),
-            below(tau / time),
+            below(c, tau / time),
             w,
         ));
     }
@@ -855,7 +851,7 @@ fn force_cap(c: &NodeContext) -> Vec<CostItem> {
         out.push(item(
             format!("force_cap_{}", side.suffix()),
             Box::new(r),
-            below(config.force_cap_bw),
+            below(c, config.force_cap_bw),
             w,
         ));
     }
