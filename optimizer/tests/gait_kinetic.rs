@@ -97,7 +97,11 @@ fn the_ramp_and_cap_items_are_where_the_docs_put_them() {
     let config = ProblemConfig::builtin("kinetic").unwrap();
     let gp = common::s01_gait_problem(&config);
     let n = gp.nodes.len();
-    let (time, cap) = (config.loading_ramp_time, config.force_cap_bw);
+    let (time, cap, f0) = (
+        config.loading_ramp_time,
+        config.force_cap_bw,
+        config.loading_ramp_start_bw,
+    );
     // The cap: one item per foot with a contact, on every running node, at `force_cap_bw`.
     let caps = items(&gp, "force_cap");
     for k in 0..n {
@@ -117,7 +121,7 @@ fn the_ramp_and_cap_items_are_where_the_docs_put_them() {
         }
     }
     // The ramp: on the nodes whose interval's middle is less than `loading_ramp_time` after the start of a
-    // `landing_toes` phase of that foot (its heel strike), bound = elapsed / time.
+    // `landing_toes` phase of that foot (its heel strike), bound = f0 + (1 − f0) · elapsed / time.
     let cycle: f64 = gp.pattern.phases.iter().map(|p| p.duration).sum();
     let ramps = items(&gp, "loading_ramp");
     let mut expected = Vec::new();
@@ -139,7 +143,11 @@ fn the_ramp_and_cap_items_are_where_the_docs_put_them() {
                 t - strikes[0] + cycle
             };
             if tau < time {
-                expected.push((k, format!("loading_ramp_{side}"), tau / time));
+                expected.push((
+                    k,
+                    format!("loading_ramp_{side}"),
+                    f0 + (1.0 - f0) * tau / time,
+                ));
             }
         }
     }
@@ -177,6 +185,14 @@ fn bad_ramp_and_cap_values_are_refused_by_name() {
         ("force_cap_bw = inf\n", "problem.force_cap_bw"),
         ("[weights]\nforce_cap = 1.0\n", "problem.force_cap_bw"),
         ("force_smoothing_bw = -0.1\n", "problem.force_smoothing_bw"),
+        (
+            "loading_ramp_start_bw = 1.0\n",
+            "problem.loading_ramp_start_bw",
+        ),
+        (
+            "loading_ramp_start_bw = -0.1\n",
+            "problem.loading_ramp_start_bw",
+        ),
         ("force_smoothing_bw = nan\n", "problem.force_smoothing_bw"),
         ("[weights]\nforce_cap = -1.0\n", "problem.weights.force_cap"),
     ] {

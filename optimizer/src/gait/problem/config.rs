@@ -243,6 +243,11 @@ pub struct ProblemConfig {
     /// strike. Absent from a preset: 0 (off).
     #[serde(default)]
     pub loading_ramp_time: f64,
+    /// The loading ramp's bound at the heel strike (body weights, in [0, 1)): 0 forbids any load at the strike,
+    /// a few tenths follow the heel-strike transient of OLI's plate (0.27 BW 10 ms after the strike). Absent from
+    /// a preset: 0.
+    #[serde(default)]
+    pub loading_ramp_start_bw: f64,
     /// The force cap (weight `force_cap`): the largest vertical force of one foot, in body weights. Absent
     /// from a preset: 0 (off).
     #[serde(default)]
@@ -503,6 +508,13 @@ impl ProblemConfig {
                 "loading_ramp_time",
                 self.loading_ramp_time.to_string(),
                 "must be positive when weights.loading_ramp is",
+            ));
+        }
+        if !(self.loading_ramp_start_bw >= 0.0 && self.loading_ramp_start_bw < 1.0) {
+            return Err(bad(
+                "loading_ramp_start_bw",
+                self.loading_ramp_start_bw.to_string(),
+                "must be in [0, 1) body weights",
             ));
         }
         if !(self.force_smoothing_bw >= 0.0 && self.force_smoothing_bw <= 1.0) {

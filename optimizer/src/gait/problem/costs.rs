@@ -804,11 +804,12 @@ pub(super) fn time_since_touchdown(
 
 /// `loading_ramp_<side>` (running nodes, `loading_ramp` > 0): for `loading_ramp_time` after a foot's heel
 /// strike, an upper barrier on that foot's vertical force (all its contacts, body weights) that rises linearly
-/// from 0 to one body weight: people load the landing foot over tens of milliseconds, the plan's rigid heel
-/// takes the whole load at its first node (docs/kinetics.md).
+/// from `loading_ramp_start_bw` to one body weight: people load the landing foot over tens of milliseconds, the
+/// plan's rigid heel takes the whole load at its first node (docs/kinetics.md).
 fn loading_ramp(c: &NodeContext) -> Vec<CostItem> {
     let config = c.config();
     let (w, time) = (config.weights.loading_ramp, config.loading_ramp_time);
+    let f0 = config.loading_ramp_start_bw;
     if c.terminal || w <= 0.0 || time <= 0.0 {
         return Vec::new();
     }
@@ -825,7 +826,7 @@ fn loading_ramp(c: &NodeContext) -> Vec<CostItem> {
         out.push(item(
             format!("loading_ramp_{}", side.suffix()),
             Box::new(r),
-            below(c, tau / time),
+            below(c, f0 + (1.0 - f0) * tau / time),
             w,
         ));
     }
