@@ -1,6 +1,8 @@
 //! The hot loops allocate nothing: node evaluation and derivatives (contact dynamics, costs, Euler and RK4
 //! integration) and the Riccati sweep, counted by a global allocator after a warm-up call.
 
+mod common;
+
 use gait_optimizer::ocp::standing::standing_problem;
 use gait_optimizer::solvers::{Solver, SolverKind};
 use nalgebra::{DVector, Vector3};
@@ -62,4 +64,25 @@ fn calc_calc_diff_and_the_riccati_sweep_do_not_allocate() {
         0,
         "the backward pass allocates"
     );
+}
+
+/// The `kinetic` gait problem's node evaluation and derivatives allocate nothing either: the loading ramp's and
+/// force cap's vertical-force residuals among the gait costs (docs/kinetics.md).
+#[test]
+fn the_kinetic_gait_problem_calc_and_calc_diff_do_not_allocate() {
+    let config = gait_optimizer::gait::problem::ProblemConfig::builtin("kinetic").unwrap();
+    let gp = common::s01_gait_problem(&config);
+    let (xs, us) = (gp.guess_xs.clone(), gp.guess_us.clone());
+    let mut p = gp.problem;
+    // Warm-up (workspaces sized on first use).
+    p.calc(&xs, &us);
+    p.calc_diff(&xs, &us);
+    assert_eq!(
+        count(|| {
+            p.calc(&xs, &us);
+        }),
+        0,
+        "calc allocates"
+    );
+    assert_eq!(count(|| p.calc_diff(&xs, &us)), 0, "calc_diff allocates");
 }
