@@ -26,6 +26,10 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static ALLOCATOR: Counting = Counting;
 
+/// The counter is global: the tests of this file take turns, so that one's allocations are not counted in
+/// another's window.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 fn count(f: impl FnOnce()) -> usize {
     let before = ALLOCATIONS.load(Ordering::Relaxed);
     f();
@@ -34,6 +38,7 @@ fn count(f: impl FnOnce()) -> usize {
 
 #[test]
 fn calc_calc_diff_and_the_riccati_sweep_do_not_allocate() {
+    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let (model, _) = gait_optimizer::human::subject_model_files(
         &root.join("models/wholebody.toml"),
@@ -70,6 +75,7 @@ fn calc_calc_diff_and_the_riccati_sweep_do_not_allocate() {
 /// force cap's vertical-force residuals among the gait costs (docs/kinetics.md).
 #[test]
 fn the_kinetic_gait_problem_calc_and_calc_diff_do_not_allocate() {
+    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let config = gait_optimizer::gait::problem::ProblemConfig::builtin("kinetic").unwrap();
     let gp = common::s01_gait_problem(&config);
     let (xs, us) = (gp.guess_xs.clone(), gp.guess_us.clone());
