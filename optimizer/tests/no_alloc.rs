@@ -56,10 +56,10 @@ fn calc_calc_diff_and_the_riccati_sweep_do_not_allocate() {
     );
 }
 
-/// Every node of the walking and physical gait problems (friction cones in the world frame, CoP outlines, SLIP
-/// off) evaluates and differentiates without allocating from its very first call: the data and the residuals'
-/// workspaces are sized when the problem is built. Only the dense kernel's one-time CPU-feature check is
-/// warmed up first.
+/// Every node of the walking, physical and kinetic gait problems (friction cones in the world frame, CoP
+/// outlines; kinetic's loading ramp and force cap on the feet's vertical force) evaluates and differentiates
+/// without allocating from its very first call: the data and the residuals' workspaces are sized when the
+/// problem is built. Only the dense kernel's one-time CPU-feature check is warmed up first.
 #[test]
 fn a_gait_problem_allocates_nothing_from_its_first_evaluation() {
     let mut c = DMatrix::zeros(1, 1);
@@ -70,7 +70,7 @@ fn a_gait_problem_allocates_nothing_from_its_first_evaluation() {
         &DMatrix::zeros(1, 1),
         0.0,
     );
-    for preset in ["walking", "physical"] {
+    for preset in ["walking", "physical", "kinetic"] {
         let config = gait_optimizer::gait::problem::ProblemConfig::builtin(preset).expect("preset");
         let mut gp = common::s01_gait_problem(&config);
         let (xs, us) = (gp.guess_xs.clone(), gp.guess_us.clone());
