@@ -290,6 +290,16 @@ fn config_error(file: &str, message: impl Into<String>) -> GaitProblemError {
     }
 }
 
+/// The error for `problem.FIELD` of `file` holding `value`, with the reason: what [`ProblemConfig::check`] reports.
+fn field_error(file: &str) -> impl Fn(&str, String, &str) -> GaitProblemError + '_ {
+    move |field, value, reason| GaitProblemError::Invalid {
+        file: file.into(),
+        field: format!("problem.{field}"),
+        value,
+        reason: reason.into(),
+    }
+}
+
 impl ProblemConfig {
     /// The solver settings of this problem.
     pub fn settings(&self) -> Settings {
@@ -395,15 +405,58 @@ impl ProblemConfig {
         self.pattern_rates && self.posture_rates
     }
 
+    /// [`check`](Self::check) of the loading ramp's and force cap's fields (docs/kinetics.md).
+    fn check_force_terms(&self, file: &str) -> Result<(), GaitProblemError> {
+        let bad = field_error(file);
+        if !(self.loading_ramp_time >= 0.0 && self.loading_ramp_time <= 0.5) {
+            return Err(bad(
+                "loading_ramp_time",
+                self.loading_ramp_time.to_string(),
+                "must be in [0, 0.5] s",
+            ));
+        }
+        if self.weights.loading_ramp > 0.0 && self.loading_ramp_time <= 0.0 {
+            return Err(bad(
+                "loading_ramp_time",
+                self.loading_ramp_time.to_string(),
+                "must be positive when weights.loading_ramp is",
+            ));
+        }
+        if !(self.loading_ramp_start_bw >= 0.0 && self.loading_ramp_start_bw < 1.0) {
+            return Err(bad(
+                "loading_ramp_start_bw",
+                self.loading_ramp_start_bw.to_string(),
+                "must be in [0, 1) body weights",
+            ));
+        }
+        if !(self.force_smoothing_bw >= 0.0 && self.force_smoothing_bw <= 1.0) {
+            return Err(bad(
+                "force_smoothing_bw",
+                self.force_smoothing_bw.to_string(),
+                "must be in [0, 1] body weights",
+            ));
+        }
+        if !(self.force_cap_bw >= 0.0 && self.force_cap_bw <= 10.0) {
+            return Err(bad(
+                "force_cap_bw",
+                self.force_cap_bw.to_string(),
+                "must be in [0, 10] body weights",
+            ));
+        }
+        if self.weights.force_cap > 0.0 && self.force_cap_bw <= 0.0 {
+            return Err(bad(
+                "force_cap_bw",
+                self.force_cap_bw.to_string(),
+                "must be positive when weights.force_cap is",
+            ));
+        }
+        Ok(())
+    }
+
     /// Refuses a value that cannot make a problem, naming the field (`problem.<field>`), its value and the
     /// accepted range; `file` labels the error.
     pub fn check(&self, file: &str) -> Result<(), GaitProblemError> {
-        let bad = |field: &str, value: String, reason: &str| GaitProblemError::Invalid {
-            file: file.into(),
-            field: format!("problem.{field}"),
-            value,
-            reason: reason.into(),
-        };
+        let bad = field_error(file);
         // The preset's name is recorded in the outputs and names study cases: a plain name.
         if let Err(e) = crate::outputs::check_plain_name(&self.preset, file, "preset") {
             return Err(bad(
@@ -496,48 +549,7 @@ impl ProblemConfig {
                 "must be finite, within [-90, 90] degrees per body weight",
             ));
         }
-        if !(self.loading_ramp_time >= 0.0 && self.loading_ramp_time <= 0.5) {
-            return Err(bad(
-                "loading_ramp_time",
-                self.loading_ramp_time.to_string(),
-                "must be in [0, 0.5] s",
-            ));
-        }
-        if self.weights.loading_ramp > 0.0 && self.loading_ramp_time <= 0.0 {
-            return Err(bad(
-                "loading_ramp_time",
-                self.loading_ramp_time.to_string(),
-                "must be positive when weights.loading_ramp is",
-            ));
-        }
-        if !(self.loading_ramp_start_bw >= 0.0 && self.loading_ramp_start_bw < 1.0) {
-            return Err(bad(
-                "loading_ramp_start_bw",
-                self.loading_ramp_start_bw.to_string(),
-                "must be in [0, 1) body weights",
-            ));
-        }
-        if !(self.force_smoothing_bw >= 0.0 && self.force_smoothing_bw <= 1.0) {
-            return Err(bad(
-                "force_smoothing_bw",
-                self.force_smoothing_bw.to_string(),
-                "must be in [0, 1] body weights",
-            ));
-        }
-        if !(self.force_cap_bw >= 0.0 && self.force_cap_bw <= 10.0) {
-            return Err(bad(
-                "force_cap_bw",
-                self.force_cap_bw.to_string(),
-                "must be in [0, 10] body weights",
-            ));
-        }
-        if self.weights.force_cap > 0.0 && self.force_cap_bw <= 0.0 {
-            return Err(bad(
-                "force_cap_bw",
-                self.force_cap_bw.to_string(),
-                "must be positive when weights.force_cap is",
-            ));
-        }
+        self.check_force_terms(file)?;
         if !(self.velocity_limit > 0.0 && self.velocity_limit.is_finite()) {
             return Err(bad(
                 "velocity_limit",
