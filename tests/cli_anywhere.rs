@@ -22,12 +22,20 @@ fn installed(dir: &Path) -> PathBuf {
 /// `gait optimize` of a subject given by its figures (1.8 m, 75 kg), before the options of each call.
 const H180: [&str; 5] = ["optimize", "--height", "1.8", "--mass", "75"];
 
+/// Runs the copy. A child that another test thread forked while the copy was being written holds the file
+/// open until it execs, and Linux then refuses to run the copy ("Text file busy"): that window lasts
+/// microseconds, so the spawn is retried for up to two seconds before the error counts.
 fn run(exe: &Path, args: &[&str], cwd: &Path) -> Output {
-    Command::new(exe)
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .expect("run gait")
+    let mut tries = 0;
+    loop {
+        match Command::new(exe).args(args).current_dir(cwd).output() {
+            Err(e) if e.kind() == std::io::ErrorKind::ExecutableFileBusy && tries < 100 => {
+                tries += 1;
+                std::thread::sleep(std::time::Duration::from_millis(20));
+            }
+            r => return r.expect("run gait"),
+        }
+    }
 }
 
 fn json(path: &Path) -> serde_json::Value {
