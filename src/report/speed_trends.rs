@@ -28,7 +28,7 @@ pub const QUANTITIES: [(&str, &str, &str); 7] = [
     ("peak_knee_flexion", "peak knee flexion", "deg"),
     ("knee_rom", "knee ROM", "deg"),
     ("hip_rom", "hip flexion ROM", "deg"),
-    ("peak_vgrf", "peak vertical GRF", "BW"),
+    ("peak_vgrf", "peak vertical GRF of a foot", "BW"),
 ];
 
 /// Published trends of normal adult walking between about 0.9 and 1.7 m/s: the sign of the change with speed
@@ -103,9 +103,19 @@ pub fn case_trend(out: &Path, summary: &Value) -> Result<Option<CaseTrend>> {
             peak_knee_flexion(&text, &file.display().to_string())?,
             rom("knee_angle"),
             rom("hip_flexion"),
-            num(&g["peak_vertical_grf_bw"]),
+            foot_peak(g),
         ],
     }))
+}
+
+/// The larger of the two feet's peak vertical GRF (BW): published peaks are a single foot's, on one force plate.
+/// A summary written before the per-foot figure existed gives NaN, which the table shows as such (solve again).
+fn foot_peak(g: &Value) -> f64 {
+    let foot = &g["peak_foot_vertical_grf_bw"];
+    match (foot["left"].as_f64(), foot["right"].as_f64()) {
+        (Some(l), Some(r)) => l.max(r),
+        _ => f64::NAN,
+    }
 }
 
 /// The largest knee flexion of either knee (deg; flexion is a negative `knee_angle`) in a trajectory CSV.
@@ -394,6 +404,14 @@ mod tests {
         assert!(md.contains("| 0.90 | 2 |"), "{md}");
         assert!(md.contains("**differs**"), "{md}");
         assert!(json(&cases).is_some() && json(&[]).is_none() && markdown(&[]).is_empty());
+    }
+
+    #[test]
+    fn the_grf_trend_reads_one_foot_not_both() {
+        let g = json!({"peak_vertical_grf_bw": 1.9,
+                       "peak_foot_vertical_grf_bw": {"left": 1.1, "right": 1.2}});
+        assert_eq!(foot_peak(&g), 1.2);
+        assert!(foot_peak(&json!({"peak_vertical_grf_bw": 1.9})).is_nan());
     }
 
     #[test]

@@ -27,7 +27,7 @@ use crate::spatial::quat_to_matrix;
 pub const CLEARANCE_EXCLUDED_FRACTION: f64 = 0.2;
 
 /// A figure for each foot.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Sides<T> {
     /// The left foot.
     pub left: T,
@@ -71,8 +71,12 @@ pub struct GaitFigures {
     /// is taken.
     pub rom_deg: BTreeMap<String, f64>,
     /// Peak vertical ground reaction (body weights): `max_k Σ_c f_z / (mass · 9.81)` over every node, summing the
-    /// vertical force of every contact frame.
+    /// vertical force of every contact frame (both feet in double support).
     pub peak_vertical_grf_bw: f64,
+    /// Peak vertical ground reaction of each foot alone (body weights): `max_k Σ f_z / (mass · 9.81)` over
+    /// that foot's contact frames, the figure a force plate under one foot reads (published single-foot peaks).
+    #[serde(default)]
+    pub peak_foot_vertical_grf_bw: Sides<f64>,
 }
 
 /// Errors of [`gait_figures`].
@@ -173,6 +177,25 @@ pub fn gait_figures(
         .iter()
         .map(|f| f.iter().map(|w| w[2]).sum::<f64>())
         .fold(f64::NEG_INFINITY, f64::max);
+    let foot_peak = |side: Side| {
+        let on_foot: Vec<bool> = traj
+            .contact_frames
+            .iter()
+            .map(|(name, _)| contact_side(name) == Some(side))
+            .collect();
+        let peak = traj
+            .forces
+            .iter()
+            .map(|f| {
+                f.iter()
+                    .zip(&on_foot)
+                    .filter(|(_, on)| **on)
+                    .map(|(w, _)| w[2])
+                    .sum::<f64>()
+            })
+            .fold(f64::NEG_INFINITY, f64::max);
+        peak / weight
+    };
 
     Ok(GaitFigures {
         stride_time,
@@ -193,6 +216,10 @@ pub fn gait_figures(
         max_torque_joint,
         rom_deg,
         peak_vertical_grf_bw: peak_fz / weight,
+        peak_foot_vertical_grf_bw: Sides {
+            left: foot_peak(Side::Left),
+            right: foot_peak(Side::Right),
+        },
     })
 }
 
@@ -524,6 +551,10 @@ mod tests {
         );
         assert_eq!(f.rom_deg.len(), 5);
         assert!(close(f.peak_vertical_grf_bw, 935.0 / (75.0 * 9.81), 1e-12));
+        // Each foot alone: the right sole's 900 N at node 25, the left toe's constant 35 N.
+        let feet = &f.peak_foot_vertical_grf_bw;
+        assert!(close(feet.right, 900.0 / (75.0 * 9.81), 1e-12), "{feet:?}");
+        assert!(close(feet.left, 35.0 / (75.0 * 9.81), 1e-12), "{feet:?}");
     }
 
     #[test]
