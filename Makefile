@@ -52,10 +52,11 @@ lint:
 ## Every test, then one closing line with the totals over all test binaries (cargo's own last line is the
 ## doc-tests', often "0 passed"). Built with --release: the tests then share every compiled crate with the
 ## release binary that `make build`, the Python package and the pipeline use, so a clean clone compiles the
-## workspace once instead of twice (`cargo test` without it uses the opt-level 2 test profile).
+## workspace once instead of twice (`cargo test` without it uses the opt-level 2 test profile). --no-fail-fast:
+## one failing test binary does not hide the results of the others (the exit status stays non-zero).
 test: deps lint
 	@set -o pipefail; log=$$(mktemp); \
-	$(CARGO) test --workspace --locked --release 2>&1 | tee $$log; status=$$?; \
+	$(CARGO) test --workspace --locked --release --no-fail-fast 2>&1 | tee $$log; status=$$?; \
 	awk '/^test result:/ { for (i = 1; i <= NF; i++) { if ($$(i+1) ~ /^passed/) p += $$i; if ($$(i+1) ~ /^failed/) f += $$i } } \
 	     END { printf "tests: %d passed, %d failed\n", p, f }' $$log; \
 	rm -f $$log; exit $$status
