@@ -226,6 +226,10 @@ fn summary(name: &str, mass: f64, i: usize, scale: f64) -> Summary {
             max_torque_joint: "knee_angle_r".into(),
             rom_deg: [("knee_angle_r".to_string(), 60.0)].into(),
             peak_vertical_grf_bw: 1.1,
+            peak_foot_vertical_grf_bw: Sides {
+                left: 1.0,
+                right: 1.05,
+            },
         },
         model_sha256: None,
         periodicity: None,
