@@ -1,6 +1,6 @@
 //! The loading ramp and force cap (docs/kinetics.md): the `kinetic` preset differs from `physical` only in their
-//! fields, the other presets keep them off, their items sit on the nodes the docs name with the bounds the docs
-//! give, and bad values are refused by name.
+//! fields and its soft cycle closure, the other presets keep them off, their items sit on the nodes the docs name
+//! with the bounds the docs give, and bad values are refused by name.
 
 mod common;
 
@@ -61,8 +61,12 @@ fn the_kinetic_preset_differs_from_physical_only_in_its_named_fields() {
         [
             "force_cap_bw",
             "loading_ramp_time",
+            "periodic",
+            "periodic_contacts",
+            "periodic_velocity_scale",
             "weights.force_cap",
-            "weights.loading_ramp"
+            "weights.loading_ramp",
+            "weights.periodic"
         ]
     );
     assert!(kinetic.weights.loading_ramp > 0.0 && kinetic.weights.force_cap > 0.0);
@@ -167,6 +171,61 @@ fn the_ramp_and_cap_items_are_where_the_docs_put_them() {
         if w[0].1 == w[1].1 && w[1].0 == w[0].0 + 1 {
             assert!(w[1].2 > w[0].2, "{w:?}");
         }
+    }
+}
+
+/// The terminal node's `periodic` item: its activation and weight.
+fn periodic_item(gp: &GaitProblem) -> (serde_json::Value, f64) {
+    let last = gp.node_costs.last().expect("nodes");
+    let c = last
+        .as_array()
+        .expect("cost list")
+        .iter()
+        .find(|c| c["name"] == "periodic")
+        .expect("a periodic item on the terminal node");
+    (
+        c["activation"].clone(),
+        c["weight"].as_f64().expect("weight"),
+    )
+}
+
+#[test]
+fn the_kinetic_closure_weighs_the_velocity_rows_less() {
+    let kinetic = ProblemConfig::builtin("kinetic").unwrap();
+    let (act, w) = periodic_item(&common::s01_gait_problem(&kinetic));
+    // The item's weight is the preset's times the terminal node's time step (`terminal_dt`).
+    assert!(w > 0.0 && w < kinetic.weights.periodic, "{w}");
+    assert_eq!(act["kind"], "weighted_quadratic", "{act}");
+    let weights: Vec<f64> = act["weights"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    // ndx = 2 nv: the tangent of the configuration (nv rows), then the velocity (nv rows).
+    let nv = weights.len() / 2;
+    assert_eq!(weights.len(), 2 * nv);
+    assert!(weights[..nv].iter().all(|&x| x == 1.0), "{weights:?}");
+    assert!(
+        weights[nv..]
+            .iter()
+            .all(|&x| x == kinetic.periodic_velocity_scale),
+        "{weights:?}"
+    );
+    assert!(kinetic.periodic_velocity_scale < 1.0);
+    // At scale 1 (`walking`) the item stays the plain quadratic, as before the option existed.
+    let walking = ProblemConfig::builtin("walking").unwrap();
+    assert_eq!(walking.periodic_velocity_scale, 1.0);
+    let (act, _) = periodic_item(&common::s01_gait_problem(&walking));
+    assert_eq!(act["kind"], "quadratic", "{act}");
+    // Bad scales are refused by name.
+    for v in ["-1.0", "nan", "1e7"] {
+        let t: toml::Table = toml::from_str(&format!("periodic_velocity_scale = {v}\n")).unwrap();
+        let e = kinetic.overlaid(&t, "g.toml").unwrap_err().to_string();
+        assert!(
+            e.contains("g.toml") && e.contains("problem.periodic_velocity_scale"),
+            "{v}: {e}"
+        );
     }
 }
 

@@ -120,6 +120,10 @@ fn default_force_smoothing_bw() -> f64 {
     0.05
 }
 
+fn default_periodic_velocity_scale() -> f64 {
+    1.0
+}
+
 /// Which coordinates of a CoM target are taken from the subject's model in the target posture.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -258,6 +262,11 @@ pub struct ProblemConfig {
     /// five of nine subjects, 0.05 BW none (docs/kinetics.md). Absent from a preset: 0.05.
     #[serde(default = "default_force_smoothing_bw")]
     pub force_smoothing_bw: f64,
+    /// The periodic cost's weight on the velocity rows relative to the position rows (1: the same). The
+    /// position rows set the cycle's closure; the velocity rows, matched within the cycle's last nodes, make its
+    /// last controls spike. Absent from a preset: 1.
+    #[serde(default = "default_periodic_velocity_scale")]
+    pub periodic_velocity_scale: f64,
     /// The cycle's contacts closed one stride ahead along x (with `periodic`, so that the periodic cost can be
     /// met): the leading foot's last landing and the trailing toe of phase 1 moved (horizontally), and the
     /// terminal landing is phase 1's contacts one stride ahead exactly. The trial's
@@ -550,6 +559,13 @@ impl ProblemConfig {
             ));
         }
         self.check_force_terms(file)?;
+        if !(self.periodic_velocity_scale >= 0.0 && self.periodic_velocity_scale <= 1e6) {
+            return Err(bad(
+                "periodic_velocity_scale",
+                self.periodic_velocity_scale.to_string(),
+                "must be in [0, 1e6]",
+            ));
+        }
         if !(self.velocity_limit > 0.0 && self.velocity_limit.is_finite()) {
             return Err(bad(
                 "velocity_limit",

@@ -674,10 +674,19 @@ fn periodic(c: &NodeContext) -> Vec<CostItem> {
         state: c.inputs.state.clone(),
         reference: c.inputs.periodic_target.clone(),
     };
+    let scale = config.periodic_velocity_scale;
+    let activation = if scale == 1.0 {
+        Activation::Quadratic
+    } else {
+        let nv = c.m().nv;
+        let mut w = DVector::from_element(2 * nv, 1.0);
+        w.rows_mut(nv, nv).fill(scale);
+        Activation::WeightedQuadratic(w)
+    };
     vec![item(
         "periodic",
         Box::new(r),
-        Activation::Quadratic,
+        activation,
         config.weights.periodic,
     )]
 }
