@@ -33,6 +33,15 @@ pub struct MpcBenchArgs {
     /// Box-FDDP iterations per tick.
     #[arg(long, default_value_t = 1)]
     pub iters: usize,
+    /// A mixed window: at least this span (s) of the plan's own nodes first (needs `--coarse`).
+    #[arg(long, value_name = "S")]
+    pub fine: Option<f64>,
+    /// Plan nodes per coarse node of a mixed window (2..=10; 1 or absent: every node the plan's).
+    #[arg(long, value_name = "C")]
+    pub coarse: Option<usize>,
+    /// Keep the coarse nodes' integration error at the plan (no drift correction).
+    #[arg(long)]
+    pub coarse_plain: bool,
 }
 
 /// Runs `gait bench mpc`.
@@ -49,8 +58,9 @@ pub fn run(a: &MpcBenchArgs) -> Result<()> {
     let dist = Disturbance::default();
     let mcfg = dist.check("bench", &mcfg)?;
     println!(
-        "{:>7} {:>6} {:>9} {:>9} {:>9} {:>9} {:>9} {:>8} {:>16}",
+        "{:>7} {:>6} {:>6} {:>9} {:>9} {:>9} {:>9} {:>9} {:>8} {:>16}",
         "threads",
+        "nodes",
         "ticks",
         "median ms",
         "p90 ms",
@@ -72,8 +82,14 @@ pub fn run(a: &MpcBenchArgs) -> Result<()> {
             mpc_plan_contacts: false,
             mpc_plan_costate: false,
             mpc_window_gains: false,
+            mpc_fine: None,
+            mpc_coarse: None,
+            mpc_coarse_plain: false,
         };
-        let s = args.settings()?;
+        let mut s = args.settings()?;
+        s.mixed = super::mpc::mixed_window(a.fine, a.coarse, a.coarse_plain, "")?;
+        s.check("command line")
+            .map_err(|e| super::exit::bad_input(format!("--{e}")))?;
         let (control, shared) = super::mpc::controller(&mp, &s, a.cycles)?;
         let start = Instant::now();
         let w = super::mpc::on_threads(threads, || {
@@ -89,8 +105,9 @@ pub fn run(a: &MpcBenchArgs) -> Result<()> {
             |l| format!("{:.1}/{:.1}/{:.1}", l[0], l[1], l[2]),
         );
         println!(
-            "{:>7} {:>6} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>8.3} {:>16}",
+            "{:>7} {:>6} {:>6} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>8.3} {:>16}",
             threads,
+            policy.mpc.horizon_nodes(),
             policy.mpc.stats().ticks.len(),
             t.tick_ms[0],
             t.tick_ms[1],
@@ -107,8 +124,18 @@ pub fn run(a: &MpcBenchArgs) -> Result<()> {
             );
         }
     }
+    let window = match super::mpc::mixed_window(a.fine, a.coarse, a.coarse_plain, "")? {
+        None => "the plan's nodes".to_string(),
+        Some(m) => format!(
+            "mixed: ≥ {} s of the plan's nodes, then {} plan nodes per node{}",
+            m.fine_s,
+            m.coarse,
+            if m.plain { ", no drift" } else { "" }
+        ),
+    };
     println!(
-        "(H = {} s, {} Hz, {} iteration(s) per tick, {} cycle(s); RTF: simulated over wall time, MuJoCo included)",
+        "(H = {} s, {} Hz, {} iteration(s) per tick, {} cycle(s), {window}; RTF: simulated over wall time, \
+         MuJoCo included)",
         a.horizon, a.rate, a.iters, a.cycles
     );
     Ok(())

@@ -12,7 +12,9 @@ use gait_optimizer::gait::pattern::TimeScaling;
 use gait_optimizer::gait::problem::{GaitProblem, build_gait_problem};
 use gait_optimizer::outputs::ProblemRecord;
 use gait_validate::Plan;
-use gait_validate::mpc::{Mpc, MpcPlan, MpcPolicy, MpcSettings, MpcStats, TickRecord, percentiles};
+use gait_validate::mpc::{
+    MixedWindow, Mpc, MpcPlan, MpcPolicy, MpcSettings, MpcStats, TickRecord, percentiles,
+};
 use gait_validate::replay::{Control, SharedPolicy};
 use nalgebra::DVector;
 use serde::Serialize;
@@ -54,6 +56,49 @@ pub struct MpcArgs {
     /// Feed back with each MPC window's own Riccati gains between ticks instead of the plan's periodic gains.
     #[arg(long)]
     pub mpc_window_gains: bool,
+    /// A mixed MPC window: this many seconds (at least) of the plan's own nodes first, then coarse nodes of
+    /// `--mpc-coarse` plan nodes each (needs `--mpc-coarse`).
+    #[arg(long, value_name = "S")]
+    pub mpc_fine: Option<f64>,
+    /// Plan nodes per coarse node of a mixed MPC window (2..=10; 1: every node the plan's, the default).
+    #[arg(long, value_name = "C")]
+    pub mpc_coarse: Option<usize>,
+    /// Keep the coarse nodes' integration error at the plan (no drift correction), for comparison.
+    #[arg(long)]
+    pub mpc_coarse_plain: bool,
+}
+
+/// The default head of a mixed window (s): six of the plan's 10 ms nodes.
+pub const DEFAULT_FINE_S: f64 = 0.06;
+
+/// The mixed window of `--mpc-fine`, `--mpc-coarse`, `--mpc-coarse-plain` (`None`: none asked, or
+/// `--mpc-coarse 1`); a fine span or the plain flag without coarse nodes is refused.
+pub fn mixed_window(
+    fine: Option<f64>,
+    coarse: Option<usize>,
+    plain: bool,
+    flag: &str,
+) -> Result<Option<MixedWindow>> {
+    match coarse {
+        None | Some(1) => {
+            if let Some(f) = fine {
+                return Err(super::exit::bad_input(format!(
+                    "--{flag}fine {f}: needs --{flag}coarse C with C ≥ 2 (plan nodes per coarse node)"
+                )));
+            }
+            if plain {
+                return Err(super::exit::bad_input(format!(
+                    "--{flag}coarse-plain: needs --{flag}coarse C with C ≥ 2"
+                )));
+            }
+            Ok(None)
+        }
+        Some(c) => Ok(Some(MixedWindow {
+            fine_s: fine.unwrap_or(DEFAULT_FINE_S),
+            coarse: c,
+            plain,
+        })),
+    }
 }
 
 impl MpcArgs {
@@ -70,6 +115,7 @@ impl MpcArgs {
             recalc_all: false,
             plan_costate: self.mpc_plan_costate,
             window_gains: self.mpc_window_gains,
+            mixed: mixed_window(self.mpc_fine, self.mpc_coarse, self.mpc_coarse_plain, "mpc-")?,
         };
         s.check("command line")
             .map_err(|e| super::exit::bad_input(format!("--{e}")))?;

@@ -46,6 +46,9 @@ use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use std::time::Instant;
 
+mod mixed;
+use mixed::Mix;
+
 /// The MPC's settings (`gait walk --mpc --horizon S --rate HZ --iters K [--latency]`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MpcSettings {
@@ -90,6 +93,31 @@ pub struct MpcSettings {
     /// `K*` at that node (docs/notes/mpcbody.md).
     #[serde(default)]
     pub window_gains: bool,
+    /// A window of mixed node lengths: the plan's own nodes first, then coarse nodes spanning several plan
+    /// nodes each, over the same horizon with fewer nodes. Off (`None`) by default: every node the plan's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mixed: Option<MixedWindow>,
+}
+
+/// A window of mixed node lengths ([`MpcSettings::mixed`], `--mpc-fine S --mpc-coarse C`): at least
+/// `fine_s` of the plan's own nodes, where the controls are applied, then coarse nodes of `coarse` plan nodes
+/// each. The coarse grid is fixed on the chained plan (its nodes start at chained nodes that are multiples of
+/// `coarse`), so that a window moved by a tick finds its coarse nodes where the last one had them: the head
+/// has between `F` and `F + coarse − 1` fine nodes, the node count is fixed, and the horizon is the settings'
+/// within `(coarse − 1)²` plan nodes (docs/notes/mpcmix.md).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MixedWindow {
+    /// Least span of the window's head of plan nodes (s).
+    pub fine_s: f64,
+    /// Plan nodes per coarse node (2..=10).
+    pub coarse: usize,
+    /// Keep each coarse node's integration error at the plan. Off by default: a coarse node's step gets the
+    /// constant drift that makes the plan its trajectory exactly ([`Retimed`]), so that the plan stays a
+    /// stationary point of the window.
+    ///
+    /// [`Retimed`]: gait_optimizer::ocp::integrated::Retimed
+    #[serde(default)]
+    pub plain: bool,
 }
 
 impl Default for MpcSettings {
@@ -105,6 +133,7 @@ impl Default for MpcSettings {
             recalc_all: false,
             plan_costate: false,
             window_gains: false,
+            mixed: None,
         }
     }
 }
@@ -141,6 +170,22 @@ impl MpcSettings {
                 self.threads.to_string(),
                 "must be in 1..=64",
             ));
+        }
+        if let Some(mx) = &self.mixed {
+            if !(2..=10).contains(&mx.coarse) {
+                return Err(bad(
+                    "mpc-coarse",
+                    mx.coarse.to_string(),
+                    "must be in 2..=10 plan nodes per coarse node (1: no coarse nodes, leave it out)",
+                ));
+            }
+            if !(mx.fine_s > 0.0 && mx.fine_s < self.horizon_s) {
+                return Err(bad(
+                    "mpc-fine",
+                    mx.fine_s.to_string(),
+                    "must be a positive time (s) shorter than the horizon",
+                ));
+            }
         }
         Ok(())
     }
@@ -354,6 +399,12 @@ pub struct Mpc {
     /// world.
     landings: Vec<(i64, usize, Vector2<f64>)>,
     landing_next: usize,
+    /// Per window state `0..=h`: its pool node (`start + i` in a window of the plan's nodes).
+    slots: Vec<usize>,
+    /// The window's first coarse node (`h`: none).
+    coarse_from: usize,
+    /// The coarse nodes of a mixed window ([`MpcSettings::mixed`]).
+    mix: Option<Mix>,
 }
 
 /// A pool node's contact: frame, planned reference (cycle frame), nodes back to its stance's first node.
@@ -382,7 +433,7 @@ impl Mpc {
         settings.check("mpc")?;
         let n = plan.nodes();
         let mean_dt = plan.period() / n as f64;
-        let h = ((settings.horizon_s / mean_dt).round() as usize).clamp(1, n);
+        let nodes = ((settings.horizon_s / mean_dt).round() as usize).clamp(1, n);
         let (stride, period) = (plan.stride, plan.period());
         // The cycle's nodes, tilted by their cost gradients at the plan unless the plan's costates are kept.
         let cycle: Vec<Arc<dyn ActionModel>> = if settings.plan_costate {
@@ -427,6 +478,13 @@ impl Mpc {
                 )
             })
             .collect();
+        let (mix, h) = match &settings.mixed {
+            None => (None, nodes),
+            Some(mx) => {
+                let (m, h) = Mix::new(plan, settings, mx, (&pool_xs, &pool_us, &pool_t), nodes)?;
+                (Some(m), h)
+            }
+        };
         let nu = plan.models[0].nu();
         let terminal: Arc<dyn ActionModel> =
             Arc::new(QuadraticValue::new(plan.state.clone(), nu, values));
@@ -504,6 +562,9 @@ impl Mpc {
             pool_refs,
             landings: vec![(i64::MIN, usize::MAX, Vector2::zeros()); LANDINGS],
             landing_next: 0,
+            slots: (0..=h).collect(),
+            coarse_from: h,
+            mix,
         })
     }
 
@@ -521,6 +582,7 @@ impl Mpc {
         let Mpc {
             win,
             pool_refs,
+            slots,
             landings,
             landing_next,
             fk,
@@ -537,7 +599,7 @@ impl Mpc {
         let mut fk_done = false;
         let mut dirty = *h;
         for i in 0..*h {
-            let p = j + i;
+            let p = slots[i];
             let refs = &pool_refs[p];
             let mut idx = 0;
             win.running[i].contacts_mut(&mut win.running_data[i], &mut |c| {
@@ -653,8 +715,7 @@ impl Mpc {
     /// The planned contact references (frame, translation, cycle frame) of window node `i`, and the
     /// number of nodes back to the first node of each one's stance (`None`: in contact at every node).
     pub fn planned_contacts(&self, i: usize) -> Vec<(usize, Vector3<f64>, Option<i64>)> {
-        let j = self.window.map_or(0, |w| w.0);
-        self.pool_refs[j + i]
+        self.pool_refs[self.slots[i]]
             .iter()
             .map(|r| (r.frame, r.planned, (r.back != ALWAYS).then_some(r.back)))
             .collect()
@@ -684,16 +745,20 @@ impl Mpc {
             );
             self.win.running[i] = self.pool[start + i].clone();
         }
+        for (i, p) in self.slots.iter_mut().enumerate() {
+            *p = start + i;
+        }
         QuadraticValue::select(&mut self.win.terminal_data, start + self.h);
     }
 
-    /// One tick at chained-plan node `k` (node `k mod N` of cycle `k / N`) from the measured state `x`
-    /// (Pinocchio's convention, world frame): moves the window, warm-starts, solves, records. `t` is the
-    /// time from the walk's start (s).
-    pub fn tick(&mut self, k: usize, t: f64, x: &DVector<f64>) {
-        let (cycle, j) = (k / self.n, k % self.n);
-        let old = self.window;
-        // Window nodes whose data hold `calc` at the warm start: the ones shifted from the last tick.
+    /// The warm start of a window of the plan's nodes (the last solution shifted by the nodes elapsed, the
+    /// plan's nodes at the end) and its lending; returns how many leading nodes were shifted from the last
+    /// tick (their data hold `calc` at their state and control).
+    fn warm_start_fine(
+        &mut self,
+        old: Option<(usize, usize)>,
+        (cycle, j): (usize, usize),
+    ) -> usize {
         let mut evaluated = 0;
         match old {
             None => {
@@ -734,6 +799,23 @@ impl Mpc {
                 }
             }
         }
+        evaluated
+    }
+
+    /// One tick at chained-plan node `k` (node `k mod N` of cycle `k / N`) from the measured state `x`
+    /// (Pinocchio's convention, world frame): moves the window, warm-starts, solves, records. `t` is the
+    /// time from the walk's start (s).
+    pub fn tick(&mut self, k: usize, t: f64, x: &DVector<f64>) {
+        let (cycle, j) = (k / self.n, k % self.n);
+        let old = self.window;
+        // Window nodes whose data hold `calc` at the warm start: the ones shifted from the last tick.
+        let mut evaluated = if self.mix.is_some() {
+            let e = self.warm_start_mixed(k, (cycle, j));
+            self.lend_mixed(old.is_some());
+            e
+        } else {
+            self.warm_start_fine(old, (cycle, j))
+        };
         self.window = Some((j, cycle));
         self.x.copy_from(x);
         self.x[0] -= cycle as f64 * self.stride;

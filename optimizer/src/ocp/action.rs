@@ -6,6 +6,7 @@ use super::state::State;
 use crate::algorithms::contact::RigidContact;
 use nalgebra::{DMatrix, DVector};
 use std::any::Any;
+use std::sync::Arc;
 
 /// The per-node results every action model fills, plus the model's own workspace.
 pub struct ActionData {
@@ -120,6 +121,16 @@ pub trait ActionModel: Send + Sync {
     /// by default (a model without contacts, or whose contacts have no position reference).
     fn contacts_mut(&self, data: &mut ActionData, f: &mut dyn FnMut(&mut RigidContact)) {
         let _ = (data, f);
+    }
+    /// This node re-timed: the same differential model and costs integrated over `dt` instead of its own
+    /// step, with `drift` (a tangent vector, `ndx`) added to every step's increment when given (a receding
+    /// horizon's coarse node that a plan's trajectory satisfies exactly: `ocp::integrated::Retimed`). `None`
+    /// for a model without a time step to change (the default: impulses, terminal costs, RK4 nodes, and the
+    /// receding wrappers, whose tilt or shift belongs to the inner node's own step: re-time the inner node and
+    /// wrap the copy instead).
+    fn retimed(self: Arc<Self>, dt: f64, drift: Option<DVector<f64>>) -> Option<Arc<dyn ActionModel>> {
+        let _ = (dt, drift);
+        None
     }
     /// A control that keeps `x` still (for initial guesses); zero unless the model knows better.
     fn quasi_static(&self, data: &mut ActionData, x: &DVector<f64>, u: &mut DVector<f64>) {

@@ -9,6 +9,7 @@ use super::contact_fwd::{DifferentialContactFwdDynamics, DifferentialData};
 use super::state::State;
 use crate::algorithms::configuration::{Argument, jintegrate_view};
 use nalgebra::{DMatrix, DVector};
+use std::sync::Arc;
 
 /// The integration scheme (a closed set).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -229,63 +230,18 @@ impl IntegratedActionModel {
     }
 }
 
-impl ActionModel for IntegratedActionModel {
-    fn state(&self) -> &State {
-        &self.diff.state
-    }
-
-    fn nu(&self) -> usize {
-        self.diff.nu()
-    }
-
-    fn create_data(&self) -> ActionData {
-        let nv = self.diff.model.nv;
-        let (ndx, nu, nx) = (2 * nv, self.nu(), self.diff.state.nx());
-        let stages = if self.scheme == Scheme::Rk4 { 4 } else { 0 };
-        let ws = Workspace {
-            rk: (0..stages)
-                .map(|_| Stage {
-                    d: self.diff.create_data(),
-                    y: DVector::zeros(nx),
-                    delta: DVector::zeros(ndx),
-                    k: DVector::zeros(ndx),
-                    dy_dx: DMatrix::zeros(ndx, ndx),
-                    dy_du: DMatrix::zeros(ndx, nu),
-                    dk_dx: DMatrix::zeros(ndx, ndx),
-                    dk_du: DMatrix::zeros(ndx, nu),
-                    jx: DMatrix::zeros(ndx, ndx),
-                    jd: DMatrix::zeros(ndx, ndx),
-                })
-                .collect(),
-            f: DMatrix::zeros(ndx, ndx),
-            t1: DMatrix::zeros(ndx, ndx),
-            t2: DMatrix::zeros(ndx, ndx),
-            tu: DMatrix::zeros(ndx, nu),
-            tu2: DMatrix::zeros(ndx, nu),
-            d: self.diff.create_data(),
-            dx: DVector::zeros(2 * nv),
-        };
-        let mut data = ActionData::new(self.diff.state.nx(), 2 * nv, self.nu(), Box::new(ws));
-        // Euler's Jacobians of q ⊕ δ live with the data, for the Riccati sweep (RK4 keeps them per stage).
-        if self.scheme == Scheme::Euler {
-            let m = &*self.diff.model;
-            data.semi_implicit = SemiImplicit {
-                valid: false,
-                dt: self.dt,
-                jq_first: DMatrix::zeros(nv, nv),
-                jq_second: DMatrix::zeros(nv, nv),
-                blocks: (1..m.njoints)
-                    .map(|j| (m.idx_v[j], m.kinds[j].nv()))
-                    .collect(),
-            };
-        }
-        data
-    }
-
-    fn calc(&self, data: &mut ActionData, x: &DVector<f64>, u: Option<&DVector<f64>>) {
+impl IntegratedActionModel {
+    /// `calc` with time step `dt` and, when given, `drift` added to the Euler step's tangent increment.
+    fn calc_step(
+        &self,
+        data: &mut ActionData,
+        x: &DVector<f64>,
+        u: Option<&DVector<f64>>,
+        dt: f64,
+        drift: Option<&DVector<f64>>,
+    ) {
         let nv = self.diff.model.nv;
         let nq = self.diff.model.nq;
-        let dt = self.dt;
         let ws = data
             .workspace
             .downcast_mut::<Workspace>()
@@ -306,14 +262,23 @@ impl ActionModel for IntegratedActionModel {
             ws.dx[k] = (x[nq + k] + a * dt) * dt;
             ws.dx[nv + k] = a * dt;
         }
+        if let Some(d) = drift {
+            ws.dx += d;
+        }
         self.diff.state.integrate(x, &ws.dx, &mut data.xnext);
         data.cost = ws.d.cost * dt;
     }
 
-    fn calc_diff(&self, data: &mut ActionData, x: &DVector<f64>, u: Option<&DVector<f64>>) {
+    /// `calc_diff` with time step `dt` (a drift of `calc_step` is in the workspace's increment already).
+    fn calc_diff_step(
+        &self,
+        data: &mut ActionData,
+        x: &DVector<f64>,
+        u: Option<&DVector<f64>>,
+        dt: f64,
+    ) {
         let m = &*self.diff.model;
         let (nq, nv) = (m.nq, m.nv);
-        let dt = self.dt;
         if self.scheme == Scheme::Rk4 && u.is_some() {
             // Move the workspace out for the call (boxing `()` does not allocate).
             let mut boxed = std::mem::replace(&mut data.workspace, Box::new(()));
@@ -417,6 +382,79 @@ impl ActionModel for IntegratedActionModel {
         scaled(data.luu.as_mut_slice(), c.luu.as_slice());
         data.semi_implicit.valid = true;
     }
+}
+
+impl ActionModel for IntegratedActionModel {
+    fn state(&self) -> &State {
+        &self.diff.state
+    }
+
+    fn nu(&self) -> usize {
+        self.diff.nu()
+    }
+
+    fn create_data(&self) -> ActionData {
+        let nv = self.diff.model.nv;
+        let (ndx, nu, nx) = (2 * nv, self.nu(), self.diff.state.nx());
+        let stages = if self.scheme == Scheme::Rk4 { 4 } else { 0 };
+        let ws = Workspace {
+            rk: (0..stages)
+                .map(|_| Stage {
+                    d: self.diff.create_data(),
+                    y: DVector::zeros(nx),
+                    delta: DVector::zeros(ndx),
+                    k: DVector::zeros(ndx),
+                    dy_dx: DMatrix::zeros(ndx, ndx),
+                    dy_du: DMatrix::zeros(ndx, nu),
+                    dk_dx: DMatrix::zeros(ndx, ndx),
+                    dk_du: DMatrix::zeros(ndx, nu),
+                    jx: DMatrix::zeros(ndx, ndx),
+                    jd: DMatrix::zeros(ndx, ndx),
+                })
+                .collect(),
+            f: DMatrix::zeros(ndx, ndx),
+            t1: DMatrix::zeros(ndx, ndx),
+            t2: DMatrix::zeros(ndx, ndx),
+            tu: DMatrix::zeros(ndx, nu),
+            tu2: DMatrix::zeros(ndx, nu),
+            d: self.diff.create_data(),
+            dx: DVector::zeros(2 * nv),
+        };
+        let mut data = ActionData::new(self.diff.state.nx(), 2 * nv, self.nu(), Box::new(ws));
+        // Euler's Jacobians of q ⊕ δ live with the data, for the Riccati sweep (RK4 keeps them per stage).
+        if self.scheme == Scheme::Euler {
+            let m = &*self.diff.model;
+            data.semi_implicit = SemiImplicit {
+                valid: false,
+                dt: self.dt,
+                jq_first: DMatrix::zeros(nv, nv),
+                jq_second: DMatrix::zeros(nv, nv),
+                blocks: (1..m.njoints)
+                    .map(|j| (m.idx_v[j], m.kinds[j].nv()))
+                    .collect(),
+            };
+        }
+        data
+    }
+
+    fn calc(&self, data: &mut ActionData, x: &DVector<f64>, u: Option<&DVector<f64>>) {
+        self.calc_step(data, x, u, self.dt, None);
+    }
+
+    fn calc_diff(&self, data: &mut ActionData, x: &DVector<f64>, u: Option<&DVector<f64>>) {
+        self.calc_diff_step(data, x, u, self.dt);
+    }
+
+    fn retimed(self: Arc<Self>, dt: f64, drift: Option<DVector<f64>>) -> Option<Arc<dyn ActionModel>> {
+        if self.scheme != Scheme::Euler {
+            return None;
+        }
+        Some(Arc::new(Retimed {
+            inner: self,
+            dt,
+            drift,
+        }))
+    }
 
     fn contacts_mut(
         &self,
@@ -443,5 +481,66 @@ impl ActionModel for IntegratedActionModel {
             .downcast_mut::<Workspace>()
             .expect("integrated action data");
         u.copy_from(&self.diff.quasi_static(&mut ws.d, x));
+    }
+}
+
+/// An Euler node re-timed ([`ActionModel::retimed`]): the inner node's differential model and costs over a
+/// time step `dt` of its own (a receding horizon's coarse node spanning several plan nodes), and optionally a
+/// constant `drift` added to each step's tangent increment, `x⁺ = x ⊕ (δ_Euler(x, u, dt) + drift)`. A drift
+/// chosen at a plan point, `(x_{j+c} ⊖ x_j) − δ_Euler(x_j, u_j, dt)`, makes the plan a trajectory of the
+/// coarse node exactly (its integration error at the plan taken away, as `Tilted` takes away a cost
+/// gradient); being constant, it changes neither `Fu` nor the factored form of `Fx` (the Jacobians of
+/// `q ⊕ δ` are taken at the drifted increment). The data are the inner node's, with their step set to `dt`.
+pub struct Retimed {
+    inner: Arc<IntegratedActionModel>,
+    dt: f64,
+    drift: Option<DVector<f64>>,
+}
+
+impl Retimed {
+    /// The time step (s).
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+}
+
+impl ActionModel for Retimed {
+    fn state(&self) -> &State {
+        self.inner.state()
+    }
+
+    fn nu(&self) -> usize {
+        self.inner.nu()
+    }
+
+    fn create_data(&self) -> ActionData {
+        let mut d = self.inner.create_data();
+        d.semi_implicit.dt = self.dt;
+        d
+    }
+
+    fn calc(&self, data: &mut ActionData, x: &DVector<f64>, u: Option<&DVector<f64>>) {
+        self.inner
+            .calc_step(data, x, u, self.dt, self.drift.as_ref());
+    }
+
+    fn calc_diff(&self, data: &mut ActionData, x: &DVector<f64>, u: Option<&DVector<f64>>) {
+        self.inner.calc_diff_step(data, x, u, self.dt);
+    }
+
+    fn control_bounds(&self) -> Option<(&DVector<f64>, &DVector<f64>)> {
+        self.inner.control_bounds()
+    }
+
+    fn contacts_mut(
+        &self,
+        data: &mut ActionData,
+        f: &mut dyn FnMut(&mut crate::algorithms::contact::RigidContact),
+    ) {
+        self.inner.contacts_mut(data, f);
+    }
+
+    fn quasi_static(&self, data: &mut ActionData, x: &DVector<f64>, u: &mut DVector<f64>) {
+        self.inner.quasi_static(data, x, u);
     }
 }
