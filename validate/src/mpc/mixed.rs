@@ -32,6 +32,7 @@ pub(super) struct Mix {
     us: Vec<DVector<f64>>,
     k: Vec<DVector<f64>>,
     dx: DVector<f64>,
+    dy: DVector<f64>,
 }
 
 impl Mix {
@@ -134,6 +135,7 @@ impl Mix {
                 us: (0..h).map(|_| DVector::zeros(nu)).collect(),
                 k: (0..h).map(|_| DVector::zeros(nu)).collect(),
                 dx: DVector::zeros(state.ndx()),
+                dy: DVector::zeros(state.ndx()),
             },
             h,
         ))
@@ -218,11 +220,16 @@ impl Mpc {
                 x.copy_from(&solver.xs[i0]);
                 x[0] -= dxc;
             } else if i0 < h {
+                // Inside a last coarse node: the plan's state there moved by the last solution's
+                // deviations from the plan at that node's ends, interpolated (the plan's state on the plan).
+                let (pa, pb) = (mix.old_slots[i0], mix.old_slots[i0 + 1]);
+                self.state.diff(&self.pool_xs[pa], &solver.xs[i0], &mut mix.dx);
                 self.state
-                    .diff(&solver.xs[i0], &solver.xs[i0 + 1], &mut mix.dx);
-                mix.dx *= r as f64 / c as f64;
-                self.state.integrate(&solver.xs[i0], &mix.dx, x);
-                x[0] -= dxc;
+                    .diff(&self.pool_xs[pb], &solver.xs[i0 + 1], &mut mix.dy);
+                let a = r as f64 / c as f64;
+                mix.dx *= 1.0 - a;
+                mix.dx.axpy(a, &mix.dy, 1.0);
+                self.state.integrate(&self.pool_xs[self.slots[i]], &mix.dx, x);
             } else {
                 x.copy_from(&self.pool_xs[self.slots[i]]);
             }
@@ -232,7 +239,13 @@ impl Mpc {
             // Same node as the last tick's `i0`: same start, same span.
             let same = r == 0 && i0 < h && ((i < from) == (i0 < of));
             if i0 < h {
+                // The last solution's control of the node holding this one's start (its deviation from the
+                // plan's control there, on the plan's control here, when the node is not the same).
                 mix.us[i].copy_from(&solver.us[i0]);
+                if !same {
+                    mix.us[i] -= &self.pool_us[mix.old_slots[i0]];
+                    mix.us[i] += &self.pool_us[self.slots[i]];
+                }
                 mix.k[i].copy_from(&solver.k[i0]);
             } else {
                 mix.us[i].copy_from(&self.pool_us[self.slots[i]]);
