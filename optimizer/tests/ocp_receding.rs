@@ -447,3 +447,86 @@ fn tilt(
     inner.calc_diff(&mut di, x, Some(u));
     di.lx.dot(d) + di.lu.dot(&(u2 - u))
 }
+
+/// `ActionModel::retimed`: an Euler node re-timed to `c·dt` is, bit for bit, the node built with that time
+/// step (one step's state, cost and every derivative, and the Riccati sweep's step); with a drift its step
+/// is `x ⊕ (δ + drift)` and its derivatives match finite differences; RK4 nodes and `Tilted` nodes have
+/// no re-timed copy.
+#[test]
+fn a_retimed_node_is_the_node_built_with_that_time_step() {
+    use gait_optimizer::ocp::receding::Tilted;
+    let model = Arc::new(common::random_model(12, 47));
+    let state = State::multibody(model.clone());
+    let mut r = common::rng(13);
+    let x = state.random(&mut r);
+    let nu = model.nv - 6;
+    let u = DVector::from_fn(nu, |_, _| r.gen_range(-1.0..1.0));
+    let moved = nalgebra::Vector3::new(0.01, 0.0, 0.0);
+    let node = Arc::new(contact_node(&model, &x, moved, false));
+    for c in [2usize, 3] {
+        let dt = 0.01 * c as f64;
+        let coarse = node.clone().retimed(dt, None).expect("an Euler node re-times");
+        let mut hand = contact_node(&model, &x, moved, false);
+        hand.dt = dt;
+        let (mut dc, mut dh) = (coarse.create_data(), hand.create_data());
+        assert_eq!(dc.semi_implicit.dt, dt, "c = {c}: the data's step");
+        coarse.calc(&mut dc, &x, Some(&u));
+        coarse.calc_diff(&mut dc, &x, Some(&u));
+        hand.calc(&mut dh, &x, Some(&u));
+        hand.calc_diff(&mut dh, &x, Some(&u));
+        assert_eq!(dc.xnext, dh.xnext, "c = {c}: xnext");
+        assert_eq!(dc.cost, dh.cost, "c = {c}: cost");
+        assert_eq!(dc.fx, dh.fx, "c = {c}: fx");
+        assert_eq!(dc.fu, dh.fu, "c = {c}: fu");
+        assert_eq!(dc.lx, dh.lx, "c = {c}: lx");
+        assert_eq!(dc.lu, dh.lu, "c = {c}: lu");
+        assert_eq!(dc.lxx, dh.lxx, "c = {c}: lxx");
+        assert_eq!(dc.lxu, dh.lxu, "c = {c}: lxu");
+        assert_eq!(dc.luu, dh.luu, "c = {c}: luu");
+        assert!(dc.semi_implicit.valid && dh.semi_implicit.valid);
+        assert_eq!(dc.semi_implicit.jq_second, dh.semi_implicit.jq_second);
+        // And not the node's own step.
+        let mut dn = node.create_data();
+        node.calc(&mut dn, &x, Some(&u));
+        assert_ne!(dn.xnext, dc.xnext, "c = {c}: the step did not change");
+
+        // With a drift: x ⊕ (δ + drift), derivatives against finite differences.
+        let drift = DVector::from_fn(state.ndx(), |_, _| r.gen_range(-0.02..0.02));
+        let drifted = node
+            .clone()
+            .retimed(dt, Some(drift.clone()))
+            .expect("an Euler node re-times");
+        let mut dd = drifted.create_data();
+        drifted.calc(&mut dd, &x, Some(&u));
+        let mut delta = DVector::zeros(state.ndx());
+        state.diff(&x, &dc.xnext, &mut delta);
+        let mut want = x.clone();
+        state.integrate(&x, &(&delta + &drift), &mut want);
+        let e = (&dd.xnext - &want).amax();
+        assert!(e < 1e-12, "c = {c}: drifted step {e:e} off x ⊕ (δ + drift)");
+        assert_eq!(dd.cost, dc.cost, "c = {c}: the drift moves no cost");
+        drifted.calc_diff(&mut dd, &x, Some(&u));
+        let nd = ActionModelNumDiff::new(drifted.clone());
+        let mut dn = nd.create_data();
+        nd.calc(&mut dn, &x, Some(&u));
+        nd.calc_diff(&mut dn, &x, Some(&u));
+        let fx = (&dd.fx - &dn.fx).amax() / dn.fx.amax().max(1.0);
+        let fu = (&dd.fu - &dn.fu).amax() / dn.fu.amax().max(1.0);
+        assert!(fx < 1e-5 && fu < 1e-5, "c = {c}: drifted Fx {fx:e}, Fu {fu:e} vs finite differences");
+        assert!(rel(&dd.lx, &dn.lx) < 1e-5, "c = {c}: drifted lx");
+    }
+    let rk4: Arc<dyn ActionModel> = Arc::new(contact_node(&model, &x, moved, true));
+    assert!(rk4.retimed(0.02, None).is_none(), "RK4 nodes have no re-timed copy");
+    let mut di = node.create_data();
+    node.calc(&mut di, &x, Some(&u));
+    node.calc_diff(&mut di, &x, Some(&u));
+    let tilted: Arc<dyn ActionModel> = Arc::new(Tilted::new(
+        node.clone(),
+        (x.clone(), u.clone()),
+        (di.lx.clone(), di.lu.clone()),
+    ));
+    assert!(
+        tilted.retimed(0.02, None).is_none(),
+        "a tilted node is re-timed through its inner node"
+    );
+}
