@@ -117,7 +117,10 @@ fn mixed_window_on_the_plan_reproduces_it_allocates_nothing_and_is_deterministic
              gaps up to {gap:.2e}, {allocs} allocations in {} ticks",
             last - 4
         );
-        assert!(worst < tol, "c = {c}: the mixed window leaves the plan: {worst:.2e} N·m");
+        assert!(
+            worst < tol,
+            "c = {c}: the mixed window leaves the plan: {worst:.2e} N·m"
+        );
         assert_eq!(allocs, 0, "c = {c}: allocations in ticks");
     }
     // Without the drift the plan is not a trajectory of the coarse nodes: the window moves off it (the test
@@ -153,7 +156,10 @@ fn s01_walks_two_cycles_under_a_mixed_window_and_bad_flags_are_refused() {
     optimize_s01(&out, "walking");
     let dir = out.to_str().unwrap();
     for (args, needles) in [
-        (vec!["--mpc-fine", "0.06"], vec!["--mpc-fine", "--mpc-coarse"]),
+        (
+            vec!["--mpc-fine", "0.06"],
+            vec!["--mpc-fine", "--mpc-coarse"],
+        ),
         (vec!["--mpc-coarse", "11"], vec!["mpc-coarse", "11"]),
         (
             vec!["--mpc-coarse", "2", "--mpc-fine", "0.02"],
@@ -171,15 +177,7 @@ fn s01_walks_two_cycles_under_a_mixed_window_and_bad_flags_are_refused() {
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
     }
     let o = gait(
-        &[
-            "walk",
-            dir,
-            "--cycles",
-            "2",
-            "--mpc",
-            "--mpc-coarse",
-            "2",
-        ],
+        &["walk", dir, "--cycles", "2", "--mpc", "--mpc-coarse", "2"],
         &repo(),
     );
     assert_eq!(
@@ -195,5 +193,9 @@ fn s01_walks_two_cycles_under_a_mixed_window_and_bad_flags_are_refused() {
     let m = read_json(&out.join("mpc.json"));
     assert_eq!(m["settings"]["mixed"]["coarse"], 2);
     assert_eq!(m["failed_ticks"], 0);
-    assert!(m["horizon_nodes"].as_u64().unwrap() < 40, "{}", m["horizon_nodes"]);
+    assert!(
+        m["horizon_nodes"].as_u64().unwrap() < 40,
+        "{}",
+        m["horizon_nodes"]
+    );
 }

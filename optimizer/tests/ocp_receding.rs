@@ -465,7 +465,10 @@ fn a_retimed_node_is_the_node_built_with_that_time_step() {
     let node = Arc::new(contact_node(&model, &x, moved, false));
     for c in [2usize, 3] {
         let dt = 0.01 * c as f64;
-        let coarse = node.clone().retimed(dt, None).expect("an Euler node re-times");
+        let coarse = node
+            .clone()
+            .retimed(dt, None)
+            .expect("an Euler node re-times");
         let mut hand = contact_node(&model, &x, moved, false);
         hand.dt = dt;
         let (mut dc, mut dh) = (coarse.create_data(), hand.create_data());
@@ -512,11 +515,17 @@ fn a_retimed_node_is_the_node_built_with_that_time_step() {
         nd.calc_diff(&mut dn, &x, Some(&u));
         let fx = (&dd.fx - &dn.fx).amax() / dn.fx.amax().max(1.0);
         let fu = (&dd.fu - &dn.fu).amax() / dn.fu.amax().max(1.0);
-        assert!(fx < 1e-5 && fu < 1e-5, "c = {c}: drifted Fx {fx:e}, Fu {fu:e} vs finite differences");
+        assert!(
+            fx < 1e-5 && fu < 1e-5,
+            "c = {c}: drifted Fx {fx:e}, Fu {fu:e} vs finite differences"
+        );
         assert!(rel(&dd.lx, &dn.lx) < 1e-5, "c = {c}: drifted lx");
     }
     let rk4: Arc<dyn ActionModel> = Arc::new(contact_node(&model, &x, moved, true));
-    assert!(rk4.retimed(0.02, None).is_none(), "RK4 nodes have no re-timed copy");
+    assert!(
+        rk4.retimed(0.02, None).is_none(),
+        "RK4 nodes have no re-timed copy"
+    );
     let mut di = node.create_data();
     node.calc(&mut di, &x, Some(&u));
     node.calc_diff(&mut di, &x, Some(&u));

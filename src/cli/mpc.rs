@@ -115,7 +115,12 @@ impl MpcArgs {
             recalc_all: false,
             plan_costate: self.mpc_plan_costate,
             window_gains: self.mpc_window_gains,
-            mixed: mixed_window(self.mpc_fine, self.mpc_coarse, self.mpc_coarse_plain, "mpc-")?,
+            mixed: mixed_window(
+                self.mpc_fine,
+                self.mpc_coarse,
+                self.mpc_coarse_plain,
+                "mpc-",
+            )?,
         };
         s.check("command line")
             .map_err(|e| super::exit::bad_input(format!("--{e}")))?;

@@ -128,7 +128,11 @@ pub trait ActionModel: Send + Sync {
     /// for a model without a time step to change (the default: impulses, terminal costs, RK4 nodes, and the
     /// receding wrappers, whose tilt or shift belongs to the inner node's own step: re-time the inner node and
     /// wrap the copy instead).
-    fn retimed(self: Arc<Self>, dt: f64, drift: Option<DVector<f64>>) -> Option<Arc<dyn ActionModel>> {
+    fn retimed(
+        self: Arc<Self>,
+        dt: f64,
+        drift: Option<DVector<f64>>,
+    ) -> Option<Arc<dyn ActionModel>> {
         let _ = (dt, drift);
         None
     }

@@ -445,7 +445,11 @@ impl ActionModel for IntegratedActionModel {
         self.calc_diff_step(data, x, u, self.dt);
     }
 
-    fn retimed(self: Arc<Self>, dt: f64, drift: Option<DVector<f64>>) -> Option<Arc<dyn ActionModel>> {
+    fn retimed(
+        self: Arc<Self>,
+        dt: f64,
+        drift: Option<DVector<f64>>,
+    ) -> Option<Arc<dyn ActionModel>> {
         if self.scheme != Scheme::Euler {
             return None;
         }

@@ -188,7 +188,11 @@ impl Mpc {
         mix.old_from = self.coarse_from;
         let from = f + (c - (k + f) % c) % c;
         for (i, p) in self.slots.iter_mut().enumerate() {
-            *p = if i <= from { j + i } else { j + from + c * (i - from) };
+            *p = if i <= from {
+                j + i
+            } else {
+                j + from + c * (i - from)
+            };
         }
         self.coarse_from = from;
         let solver = &mut self.solver;
@@ -223,13 +227,15 @@ impl Mpc {
                 // Inside a last coarse node: the plan's state there moved by the last solution's
                 // deviations from the plan at that node's ends, interpolated (the plan's state on the plan).
                 let (pa, pb) = (mix.old_slots[i0], mix.old_slots[i0 + 1]);
-                self.state.diff(&self.pool_xs[pa], &solver.xs[i0], &mut mix.dx);
+                self.state
+                    .diff(&self.pool_xs[pa], &solver.xs[i0], &mut mix.dx);
                 self.state
                     .diff(&self.pool_xs[pb], &solver.xs[i0 + 1], &mut mix.dy);
                 let a = r as f64 / c as f64;
                 mix.dx *= 1.0 - a;
                 mix.dx.axpy(a, &mix.dy, 1.0);
-                self.state.integrate(&self.pool_xs[self.slots[i]], &mix.dx, x);
+                self.state
+                    .integrate(&self.pool_xs[self.slots[i]], &mix.dx, x);
             } else {
                 x.copy_from(&self.pool_xs[self.slots[i]]);
             }
