@@ -33,7 +33,7 @@ pub struct MpcBenchArgs {
     /// Box-FDDP iterations per tick.
     #[arg(long, default_value_t = 1)]
     pub iters: usize,
-    /// A mixed window: at least this span (s) of the plan's own nodes first (needs `--coarse`).
+    /// A mixed window: at least this span (s; default 0.2) of the plan's own nodes first (needs `--coarse`).
     #[arg(long, value_name = "S")]
     pub fine: Option<f64>,
     /// Plan nodes per coarse node of a mixed window (2..=10; 1 or absent: every node the plan's).

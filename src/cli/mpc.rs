@@ -56,8 +56,8 @@ pub struct MpcArgs {
     /// Feed back with each MPC window's own Riccati gains between ticks instead of the plan's periodic gains.
     #[arg(long)]
     pub mpc_window_gains: bool,
-    /// A mixed MPC window: this many seconds (at least) of the plan's own nodes first, then coarse nodes of
-    /// `--mpc-coarse` plan nodes each (needs `--mpc-coarse`).
+    /// A mixed MPC window: this many seconds (at least; default 0.2) of the plan's own nodes first, then
+    /// coarse nodes of `--mpc-coarse` plan nodes each (needs `--mpc-coarse`).
     #[arg(long, value_name = "S")]
     pub mpc_fine: Option<f64>,
     /// Plan nodes per coarse node of a mixed MPC window (2..=10; 1: every node the plan's, the default).
@@ -68,8 +68,9 @@ pub struct MpcArgs {
     pub mpc_coarse_plain: bool,
 }
 
-/// The default head of a mixed window (s): six of the plan's 10 ms nodes.
-pub const DEFAULT_FINE_S: f64 = 0.06;
+/// The default head of a mixed window (s): twenty of the plan's 10 ms nodes; shorter heads survive fewer
+/// sideways pushes (docs/notes/mpcmix.md).
+pub const DEFAULT_FINE_S: f64 = 0.2;
 
 /// The mixed window of `--mpc-fine`, `--mpc-coarse`, `--mpc-coarse-plain` (`None`: none asked, or
 /// `--mpc-coarse 1`); a fine span or the plain flag without coarse nodes is refused.
