@@ -1,5 +1,5 @@
-//! The MPC's mixed window (`gait walk --mpc --mpc-coarse C [--mpc-fine S]`) on s01's periodic plan: started on
-//! the plan it reproduces the plan's controls at its head (the coarse nodes carry the drift that makes the plan
+//! The MPC's mixed window (`gait walk --mpc [--mpc-coarse C] [--mpc-fine S]`, the default) on s01's periodic
+//! plan: started on the plan it reproduces the plan's controls at its head (the coarse nodes carry the drift that makes the plan
 //! their trajectory and are tilted by their own cost gradient, so the plan stays a stationary point of the
 //! window), a tick allocates nothing, serial and two threads give the same bits, and a short walk in MuJoCo
 //! does not fall. Bad flags are refused with exit 2.
@@ -150,15 +150,19 @@ fn mixed_window_on_the_plan_reproduces_it_allocates_nothing_and_is_deterministic
 }
 
 #[test]
-fn s01_walks_two_cycles_under_a_mixed_window_and_bad_flags_are_refused() {
+fn s01_walks_two_cycles_under_the_default_mixed_window_and_bad_flags_are_refused() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("s01");
     optimize_s01(&out, "walking");
     let dir = out.to_str().unwrap();
     for (args, needles) in [
         (
-            vec!["--mpc-fine", "0.06"],
+            vec!["--mpc-coarse", "1", "--mpc-fine", "0.06"],
             vec!["--mpc-fine", "--mpc-coarse"],
+        ),
+        (
+            vec!["--mpc-coarse", "1", "--mpc-coarse-plain"],
+            vec!["--mpc-coarse-plain", "--mpc-coarse"],
         ),
         (vec!["--mpc-coarse", "11"], vec!["mpc-coarse", "11"]),
         (
@@ -176,14 +180,12 @@ fn s01_walks_two_cycles_under_a_mixed_window_and_bad_flags_are_refused() {
         assert_clean_failure(&o, &needles);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
     }
-    let o = gait(
-        &["walk", dir, "--cycles", "2", "--mpc", "--mpc-coarse", "2"],
-        &repo(),
-    );
+    // The default window is the mixed one (two plan nodes per coarse node, a 0.2 s head).
+    let o = gait(&["walk", dir, "--cycles", "2", "--mpc"], &repo());
     assert_eq!(
         o.status.code(),
         Some(0),
-        "gait walk --mpc --mpc-coarse 2:\n{}\n{}",
+        "gait walk --mpc:\n{}\n{}",
         stdout(&o),
         stderr(&o)
     );
@@ -192,10 +194,20 @@ fn s01_walks_two_cycles_under_a_mixed_window_and_bad_flags_are_refused() {
     assert_eq!(w["completed_cycles"], 2);
     let m = read_json(&out.join("mpc.json"));
     assert_eq!(m["settings"]["mixed"]["coarse"], 2);
+    assert_eq!(m["settings"]["mixed"]["fine_s"], 0.2);
     assert_eq!(m["failed_ticks"], 0);
+    let mixed_nodes = m["horizon_nodes"].as_u64().unwrap();
+    // `--mpc-coarse 1`: every node of the window the plan's, more nodes over the same horizon.
+    let o = gait(
+        &["walk", dir, "--cycles", "1", "--mpc", "--mpc-coarse", "1"],
+        &repo(),
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let m = read_json(&out.join("mpc.json"));
+    assert!(m["settings"].get("mixed").is_none(), "{}", m["settings"]);
+    let plan_nodes = m["horizon_nodes"].as_u64().unwrap();
     assert!(
-        m["horizon_nodes"].as_u64().unwrap() < 40,
-        "{}",
-        m["horizon_nodes"]
+        mixed_nodes < 40 && plan_nodes > mixed_nodes + 10,
+        "mixed {mixed_nodes}, plan's nodes {plan_nodes}"
     );
 }

@@ -33,12 +33,12 @@ pub struct MpcBenchArgs {
     /// Box-FDDP iterations per tick.
     #[arg(long, default_value_t = 1)]
     pub iters: usize,
-    /// A mixed window: at least this span (s; default 0.2) of the plan's own nodes first (needs `--coarse`).
+    /// The window's head: at least this span (s; default 0.2) of the plan's own nodes (refused with `--coarse 1`).
     #[arg(long, value_name = "S")]
     pub fine: Option<f64>,
-    /// Plan nodes per coarse node of a mixed window (2..=10; 1 or absent: every node the plan's).
-    #[arg(long, value_name = "C")]
-    pub coarse: Option<usize>,
+    /// Plan nodes per coarse node after the head (2..=10; 1: every node the plan's), as `gait walk --mpc-coarse`.
+    #[arg(long, value_name = "C", default_value_t = super::mpc::DEFAULT_COARSE)]
+    pub coarse: usize,
     /// Keep the coarse nodes' integration error at the plan (no drift correction).
     #[arg(long)]
     pub coarse_plain: bool,
@@ -83,7 +83,7 @@ pub fn run(a: &MpcBenchArgs) -> Result<()> {
             mpc_plan_costate: false,
             mpc_window_gains: false,
             mpc_fine: None,
-            mpc_coarse: None,
+            mpc_coarse: 1,
             mpc_coarse_plain: false,
         };
         let mut s = args.settings()?;

@@ -56,13 +56,13 @@ pub struct MpcArgs {
     /// Feed back with each MPC window's own Riccati gains between ticks instead of the plan's periodic gains.
     #[arg(long)]
     pub mpc_window_gains: bool,
-    /// A mixed MPC window: this many seconds (at least; default 0.2) of the plan's own nodes first, then
-    /// coarse nodes of `--mpc-coarse` plan nodes each (needs `--mpc-coarse`).
+    /// The MPC window's head: this many seconds (at least; default 0.2) of the plan's own nodes, before the
+    /// coarse nodes of `--mpc-coarse` (refused with `--mpc-coarse 1`).
     #[arg(long, value_name = "S")]
     pub mpc_fine: Option<f64>,
-    /// Plan nodes per coarse node of a mixed MPC window (2..=10; 1: every node the plan's, the default).
-    #[arg(long, value_name = "C")]
-    pub mpc_coarse: Option<usize>,
+    /// Plan nodes per coarse node after the window's head (2..=10; 1: every node of the window the plan's).
+    #[arg(long, value_name = "C", default_value_t = DEFAULT_COARSE)]
+    pub mpc_coarse: usize,
     /// Keep the coarse nodes' integration error at the plan (no drift correction), for comparison.
     #[arg(long)]
     pub mpc_coarse_plain: bool,
@@ -72,29 +72,33 @@ pub struct MpcArgs {
 /// sideways pushes (docs/notes/mpcmix.md).
 pub const DEFAULT_FINE_S: f64 = 0.2;
 
-/// The mixed window of `--mpc-fine`, `--mpc-coarse`, `--mpc-coarse-plain` (`None`: none asked, or
-/// `--mpc-coarse 1`); a fine span or the plain flag without coarse nodes is refused.
+/// The default plan nodes per coarse node of the MPC window: as robust as the plan's own nodes on the nine
+/// subjects, and real time on one core (docs/notes/mpcmix.md).
+pub const DEFAULT_COARSE: usize = 2;
+
+/// The mixed window of `--mpc-fine`, `--mpc-coarse`, `--mpc-coarse-plain` (`None` with `--mpc-coarse 1`: every
+/// node the plan's); a fine span or the plain flag without coarse nodes is refused.
 pub fn mixed_window(
     fine: Option<f64>,
-    coarse: Option<usize>,
+    coarse: usize,
     plain: bool,
     flag: &str,
 ) -> Result<Option<MixedWindow>> {
     match coarse {
-        None | Some(1) => {
+        1 => {
             if let Some(f) = fine {
                 return Err(super::exit::bad_input(format!(
-                    "--{flag}fine {f}: needs --{flag}coarse C with C ≥ 2 (plan nodes per coarse node)"
+                    "--{flag}fine {f}: needs --{flag}coarse C with C ≥ 2 (plan nodes per coarse node), not 1"
                 )));
             }
             if plain {
                 return Err(super::exit::bad_input(format!(
-                    "--{flag}coarse-plain: needs --{flag}coarse C with C ≥ 2"
+                    "--{flag}coarse-plain: needs --{flag}coarse C with C ≥ 2, not 1"
                 )));
             }
             Ok(None)
         }
-        Some(c) => Ok(Some(MixedWindow {
+        c => Ok(Some(MixedWindow {
             fine_s: fine.unwrap_or(DEFAULT_FINE_S),
             coarse: c,
             plain,
