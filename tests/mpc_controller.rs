@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::optimize_s01;
+use common::{chained, optimize_s01};
 use gait_validate::Plan;
 use gait_validate::mpc::{Mpc, MpcPlan, MpcSettings};
 use gaitopt::cli::mpc::mpc_plan;
@@ -19,19 +19,12 @@ mod alloc_count;
 #[global_allocator]
 static ALLOC: alloc_count::Counting = alloc_count::Counting;
 
+/// The plan's state at its node `k` (the cycle's frame).
 fn state(plan: &Plan, k: usize) -> DVector<f64> {
     let (q, v) = (&plan.traj.q[k], &plan.traj.v[k]);
     let mut x = DVector::zeros(q.len() + v.len());
     x.rows_mut(0, q.len()).copy_from(q);
     x.rows_mut(q.len(), v.len()).copy_from(v);
-    x
-}
-
-/// The chained plan's state at node `k` (node `k mod N` of cycle `k / N`, moved `k / N` strides ahead).
-fn chained(plan: &Plan, mp: &MpcPlan, k: usize) -> DVector<f64> {
-    let n = mp.nodes();
-    let mut x = state(plan, k % n);
-    x[0] += (k / n) as f64 * mp.stride;
     x
 }
 

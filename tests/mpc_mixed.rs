@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::{assert_clean_failure, gait, optimize_s01, read_json, repo, stderr, stdout};
+use common::{assert_clean_failure, chained, gait, optimize_s01, read_json, repo, stderr, stdout};
 use gait_validate::Plan;
 use gait_validate::mpc::{MixedWindow, Mpc, MpcPlan, MpcSettings};
 use gaitopt::cli::mpc::mpc_plan;
@@ -18,17 +18,6 @@ mod alloc_count;
 
 #[global_allocator]
 static ALLOC: alloc_count::Counting = alloc_count::Counting;
-
-/// The chained plan's state at node `k` (node `k mod N` of cycle `k / N`, moved `k / N` strides ahead).
-fn chained(plan: &Plan, mp: &MpcPlan, k: usize) -> DVector<f64> {
-    let n = mp.nodes();
-    let (q, v) = (&plan.traj.q[k % n], &plan.traj.v[k % n]);
-    let mut x = DVector::zeros(q.len() + v.len());
-    x.rows_mut(0, q.len()).copy_from(q);
-    x.rows_mut(q.len(), v.len()).copy_from(v);
-    x[0] += (k / n) as f64 * mp.stride;
-    x
-}
 
 fn mixed(coarse: usize, plain: bool) -> MpcSettings {
     MpcSettings {

@@ -70,6 +70,7 @@ pub fn run(a: &MpcBenchArgs) -> Result<()> {
         "RTF",
         "load 1/5/15"
     );
+    let mixed = super::mpc::mixed_window(a.fine, a.coarse, a.coarse_plain, "")?;
     for &threads in &a.threads {
         let args = super::mpc::MpcArgs {
             mpc: true,
@@ -87,7 +88,7 @@ pub fn run(a: &MpcBenchArgs) -> Result<()> {
             mpc_coarse_plain: false,
         };
         let mut s = args.settings()?;
-        s.mixed = super::mpc::mixed_window(a.fine, a.coarse, a.coarse_plain, "")?;
+        s.mixed = mixed;
         s.check("command line")
             .map_err(|e| super::exit::bad_input(format!("--{e}")))?;
         let (control, shared) = super::mpc::controller(&mp, &s, a.cycles)?;
@@ -124,7 +125,7 @@ pub fn run(a: &MpcBenchArgs) -> Result<()> {
             );
         }
     }
-    let window = match super::mpc::mixed_window(a.fine, a.coarse, a.coarse_plain, "")? {
+    let window = match mixed {
         None => "the plan's nodes".to_string(),
         Some(m) => format!(
             "mixed: ≥ {} s of the plan's nodes, then {} plan nodes per node{}",

@@ -131,3 +131,19 @@ pub fn dir_names(dir: &Path) -> Vec<String> {
     v.sort();
     v
 }
+
+/// The chained plan's state at node `k` (node `k mod N` of cycle `k / N`, moved `k / N` strides ahead), as the
+/// MPC tests feed it to the controller.
+pub fn chained(
+    plan: &gait_validate::Plan,
+    mp: &gait_validate::mpc::MpcPlan,
+    k: usize,
+) -> nalgebra::DVector<f64> {
+    let n = mp.nodes();
+    let (q, v) = (&plan.traj.q[k % n], &plan.traj.v[k % n]);
+    let mut x = nalgebra::DVector::zeros(q.len() + v.len());
+    x.rows_mut(0, q.len()).copy_from(q);
+    x.rows_mut(q.len(), v.len()).copy_from(v);
+    x[0] += (k / n) as f64 * mp.stride;
+    x
+}

@@ -501,13 +501,6 @@ pub struct Retimed {
     drift: Option<DVector<f64>>,
 }
 
-impl Retimed {
-    /// The time step (s).
-    pub fn dt(&self) -> f64 {
-        self.dt
-    }
-}
-
 impl ActionModel for Retimed {
     fn state(&self) -> &State {
         self.inner.state()
