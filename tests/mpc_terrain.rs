@@ -156,6 +156,57 @@ fn the_window_sees_a_told_step_where_it_is_and_nothing_else() {
     }
 }
 
+/// A whole floor moved up is a vertical translation of the walk: told it, the controller moves its frame by
+/// the offset, so from the state moved up with the floor it gives the flat-floor controller's controls (to
+/// rounding), and its window sees a step's patch at its height above the moved floor.
+#[test]
+fn told_a_floor_offset_the_controller_moves_its_frame_with_it() {
+    let out = s01();
+    let plan = Plan::load(&out).unwrap();
+    let mp = mpc_plan(&out, &plan).unwrap();
+    let n = mp.nodes();
+    let off = MpcSettings::default();
+    let on = MpcSettings {
+        terrain: true,
+        ..off.clone()
+    };
+    let mut flat = Mpc::new(&mp, &off, 100).unwrap();
+    let mut told = Mpc::new(&mp, &on, 100).unwrap();
+    let lift = 0.005;
+    told.tell_floor(&FloorMap {
+        base_m: lift,
+        patches: vec![([1.0, 1.2], [-0.1, 0.1], lift + STEP_M)],
+    });
+    assert_eq!(told.floor_offset(), lift);
+    assert_eq!(told.floor().base_m, 0.0);
+    assert!((told.floor().patches[0].2 - STEP_M).abs() < 1e-15);
+    let mut u = [
+        DVector::zeros(plan.traj.tau[0].len()),
+        DVector::zeros(plan.traj.tau[0].len()),
+    ];
+    let mut d = vec![0.0; u[0].len()];
+    let mut worst = 0.0f64;
+    for k in n..(n + 40) {
+        let mut x = chained(&plan, &mp, k);
+        x[2] += 0.002;
+        x[7 + 3] += 0.01;
+        let t = (k / n) as f64 * mp.period() + mp.times[k % n];
+        flat.control_at(k, t, true, &x, &mut u[0], &mut d);
+        x[2] += lift;
+        told.control_at(k, t, true, &x, &mut u[1], &mut d);
+        let scale = u[0].amax().max(1.0);
+        worst = worst.max((&u[0] - &u[1]).amax() / scale);
+    }
+    eprintln!("worst control difference over 40 ticks: {worst:.2e} of the largest torque");
+    assert!(worst < 1e-6, "{worst}");
+    // From the state not moved up with the floor, the told controller is off the flat one.
+    let x = chained(&plan, &mp, n + 40);
+    let t = mp.period() + mp.times[40];
+    flat.control_at(n + 40, t, true, &x, &mut u[0], &mut d);
+    told.control_at(n + 40, t, true, &x, &mut u[1], &mut d);
+    assert!((&u[0] - &u[1]).amax() > 1e-3 * u[0].amax());
+}
+
 /// The cost an [`OnFloor`] node adds on a raised floor, and its gradient, against central differences on the
 /// state manifold: at every node of the cycle with a floor item, the whole floor 1 cm up (so every item is
 /// raised), at the plan's state moved off it a little.

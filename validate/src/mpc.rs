@@ -442,8 +442,11 @@ pub struct Mpc {
     /// With [`MpcSettings::terrain`]: the pool's nodes as [`OnFloor`](terrain::OnFloor) nodes (fine, coarse), the window's
     /// models.
     terrain: Option<FloorPool>,
-    /// The floor the controller was told (flat until [`Mpc::tell_floor`]).
+    /// The floor the window sees (flat until [`Mpc::tell_floor`]): the told floor less its uniform offset.
     floor: FloorMap,
+    /// The told floor's uniform offset (m), taken as a vertical move of the controller's frame: the measured
+    /// state is lowered by it before each solve and each control, so the window stands on the plan's floor.
+    floor_offset_m: f64,
     /// With [`MpcSettings::step`]: the foothold adjustment.
     stepping: Option<Stepping>,
 }
@@ -597,6 +600,7 @@ impl Mpc {
             mix,
             terrain,
             floor: FloorMap::default(),
+            floor_offset_m: 0.0,
             stepping,
         })
     }
@@ -878,6 +882,7 @@ impl Mpc {
         self.window = Some((j, cycle));
         self.x.copy_from(x);
         self.x[0] -= cycle as f64 * self.stride;
+        self.x[2] -= self.floor_offset_m;
         let anchor = self.anchor_offset(j);
         self.x[0] += anchor.x;
         self.x[1] += anchor.y;
@@ -984,6 +989,7 @@ impl Mpc {
         self.x.copy_from(x);
         self.x[0] += a.anchor.x - a.cycle as f64 * self.stride;
         self.x[1] += a.anchor.y;
+        self.x[2] -= self.floor_offset_m;
         let j = a.start + i;
         let tp = t - a.cycle as f64 * self.period;
         let alpha = ((tp - self.pool_t[j]) / (self.pool_t[j + 1] - self.pool_t[j])).clamp(0.0, 1.0);

@@ -517,13 +517,30 @@ impl FloorPool {
 
 impl Mpc {
     /// Tells the controller the walk's floor (before its first tick; [`MpcSettings::terrain`](super::MpcSettings::terrain)).
+    /// A uniform offset of the whole floor is a vertical translation of the walk, under which the plan's
+    /// problem is invariant: the controller moves its frame by it (the measured state is lowered by the
+    /// offset), and its window sees the patches' heights above the offset floor.
     pub fn tell_floor(&mut self, floor: &FloorMap) {
-        self.floor = floor.clone();
+        let base = floor.base_m;
+        self.floor_offset_m = base;
+        self.floor = FloorMap {
+            base_m: 0.0,
+            patches: floor
+                .patches
+                .iter()
+                .map(|&(x, y, h)| (x, y, h - base))
+                .collect(),
+        };
     }
 
-    /// The floor the controller was told.
+    /// The floor the window sees: the told floor less its uniform offset ([`Mpc::floor_offset`]).
     pub fn floor(&self) -> &FloorMap {
         &self.floor
+    }
+
+    /// The told floor's uniform offset (m), by which the controller's frame is moved up.
+    pub fn floor_offset(&self) -> f64 {
+        self.floor_offset_m
     }
 
     /// With [`MpcSettings::terrain`](super::MpcSettings::terrain), sets each window node's floor heights for a window in cycle `cycle`'s
