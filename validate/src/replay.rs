@@ -215,7 +215,8 @@ pub struct RunRecord {
     pub fell: bool,
     /// When (s).
     pub fall_time: Option<f64>,
-    /// MuJoCo flagged a bad position, velocity or acceleration (it then resets the state).
+    /// MuJoCo flagged a bad position, velocity or acceleration (it then resets the state), or the pelvis moved
+    /// faster than [`DIVERGED_PELVIS_SPEED`].
     pub unstable: bool,
     /// Steps simulated.
     pub steps: usize,
@@ -239,6 +240,10 @@ pub struct RunRecord {
     /// The time step (s).
     pub timestep: f64,
 }
+
+/// The pelvis speed (m/s) above which a replay's state is taken as diverged: no walking, falling or pushed
+/// body moves its pelvis this fast, and MuJoCo can integrate a blown-up state for a step before it warns.
+pub const DIVERGED_PELVIS_SPEED: f64 = 20.0;
 
 fn bad_state_count(d: &MjData<'_>) -> i32 {
     let w = &d.raw().warning;
@@ -778,6 +783,12 @@ pub fn replay_hooked(
         }
         let q = sim.map.q_from_qpos(d.qpos())?;
         let v = sim.map.v_from_qvel(d.qpos(), d.qvel())?;
+        if v.fixed_rows::<3>(0).norm() > DIVERGED_PELVIS_SPEED {
+            rec.unstable = true;
+            rec.fell = true;
+            rec.fall_time = Some(t0 + t);
+            break;
+        }
         while next_sample <= n && schedule.node_step[next_sample] == s {
             rec.samples.push(node_sample(&d, sim, &q, t0 + t)?);
             next_sample += 1;

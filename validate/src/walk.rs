@@ -783,7 +783,8 @@ pub struct WalkReport {
     pub fell: bool,
     /// When (s).
     pub fall_time: Option<f64>,
-    /// MuJoCo flagged a bad state (counted as a fall).
+    /// MuJoCo flagged a bad state, or the pelvis moved faster than
+    /// [`DIVERGED_PELVIS_SPEED`](crate::replay::DIVERGED_PELVIS_SPEED) (counted as a fall).
     pub unstable: bool,
     /// Simulated time (s).
     pub simulated_time: f64,
