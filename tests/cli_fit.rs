@@ -99,6 +99,19 @@ fn a_tiny_fit_reports_its_best_and_is_deterministic() {
     let head: Vec<&str> = lines[0].split(',').collect();
     let col = |n: &str| head.iter().position(|h| *h == n).unwrap();
     let (kind, loss) = (col("kind"), col("loss"));
+    // Without a fold or a prior the outputs are those of the fit files written before them (same columns,
+    // no new keys), so every existing fit file gives the same bytes.
+    assert_eq!(
+        lines[0],
+        "generation,evaluation,kind,posture_trunk,loss,curves_deg,rom_deg,min_pearson,\
+         holdout_curves_deg,grf_rmse_bw,infeasible,converged,iterations,failure"
+    );
+    for key in ["fold", "prior", "train", "validation", "validation_loss"] {
+        assert!(
+            j.get(key).is_none() && j["best"].get(key).is_none(),
+            "{key}"
+        );
+    }
     // One row per evaluation: the start, two of the search, two of the sensitivity, the fresh solve.
     assert_eq!(lines.len(), 1 + 6, "{csv}");
     let search: Vec<f64> = lines[1..]
@@ -149,4 +162,66 @@ fn a_tiny_fit_reports_its_best_and_is_deterministic() {
         String::from_utf8_lossy(&o.stderr)
     );
     assert_eq!(read_json(&opt.join("summary.json"))["preset"], "tiny");
+}
+
+#[test]
+fn a_fold_with_a_prior_scores_one_side_and_adds_the_ridge_term() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("fold.toml");
+    let text = TINY
+        .replacen("seed = 3", "seed = 3\nfold = \"right\"", 1)
+        .replacen("rom = 0.1", "rom = 0.1\nprior = 0.5", 1)
+        .replacen("sensitivity_step = 0.2", "sensitivity_step = 0.0", 1);
+    std::fs::write(&file, text).unwrap();
+    let out = tmp.path().join("out");
+    let o = fit(&file, &out, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j = read_json(&out.join("fit.json"));
+    assert_eq!(j["fold"], "right");
+    let csv = std::fs::read_to_string(out.join("fit.csv")).unwrap();
+    let head = csv.lines().next().unwrap();
+    assert!(
+        head.contains(
+            ",infeasible,train_curves_deg,validation_curves_deg,validation_loss,prior,converged,"
+        ),
+        "{head}"
+    );
+    for k in ["hand_tuned", "best", "fresh"] {
+        let e = &j[k];
+        let (train, val) = (&e["train"], &e["validation"]);
+        let coords = |a: &serde_json::Value| -> Vec<String> {
+            a["rows"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|r| r["coordinate"].as_str().unwrap().to_string())
+                .collect()
+        };
+        assert!(
+            coords(train).iter().all(|c| c.ends_with("_r")) && coords(train).len() == 6,
+            "{k}"
+        );
+        assert!(
+            coords(val).iter().all(|c| c.ends_with("_l")) && coords(val).len() == 6,
+            "{k}"
+        );
+        let f = |a: &serde_json::Value, n: &str| a[n].as_f64().unwrap();
+        // The loss is the right side's curves and ROM plus 0.5 (ln w − ln 10)² (converged solves, no GRF).
+        let w = e["weights"]["posture_trunk"].as_f64().unwrap();
+        let prior = 0.5 * (w / 10.0).ln().powi(2);
+        assert!(
+            (f(e, "prior") - prior).abs() < 1e-9,
+            "{k}: {} vs {prior}",
+            e["prior"]
+        );
+        let want = f(train, "curves") + 0.1 * f(train, "rom") + prior;
+        assert!(
+            (f(e, "loss") - want).abs() < 1e-9,
+            "{k}: {} vs {want}",
+            e["loss"]
+        );
+        let vl = f(val, "curves") + 0.1 * f(val, "rom");
+        assert!((f(e, "validation_loss") - vl).abs() < 1e-9, "{k}");
+    }
+    assert_eq!(j["hand_tuned"]["prior"].as_f64(), Some(0.0));
 }

@@ -18,8 +18,8 @@ use clap::Args;
 use gait_optimizer::analysis::{GaitReference, GroupAnalysis, analyze_group, subject_cycles};
 use gait_optimizer::fit::cmaes::Cmaes;
 use gait_optimizer::fit::{
-    FitFile, OLI_GRF, TrialAgreement, central_differences, grf_rmse, loss, parse_grf_table,
-    trial_agreement,
+    FitFile, OLI_GRF, TrialAgreement, central_differences, curve_loss, grf_rmse, loss,
+    parse_grf_table, side_agreement, trial_agreement,
 };
 use gait_optimizer::gait::model_joint_names;
 use gait_optimizer::gait::pattern::{GaitPattern, TimeScaling};
@@ -80,6 +80,11 @@ struct Eval {
     grf: Option<f64>,
     /// Subjects whose plan MuJoCo's closed loop does not replay feasibly (`None`: not replayed).
     infeasible: Option<usize>,
+    /// With a fold: the agreement on the loss's side and on the validation side.
+    train: Option<TrialAgreement>,
+    validation: Option<TrialAgreement>,
+    /// The prior term in the loss (0 when off).
+    prior: f64,
     loss: f64,
     solutions: Option<Solutions>,
     analysis: Option<GroupAnalysis>,
@@ -96,6 +101,8 @@ struct FitContext {
     gait_name: String,
     /// OLI's plate GRF (percent, BW).
     grf: Vec<(usize, f64)>,
+    /// The start of the search (the base preset's ln weights), the prior's centre.
+    x0: Vec<f64>,
     /// The replay settings when the loss counts infeasible plans (the attribution runs off: only the verdict's
     /// runs are made).
     mujoco: Option<(gait_validate::ValidationConfig, gait_mjcf::MujocoConfig)>,
@@ -112,6 +119,9 @@ impl FitContext {
             holdout: None,
             grf: None,
             infeasible: None,
+            train: None,
+            validation: None,
+            prior: 0.0,
             loss: self.fit.loss.failed,
             solutions: None,
             analysis: None,
@@ -129,11 +139,23 @@ impl FitContext {
                     .as_deref()
                     .and_then(|h| trial_agreement(&analysis, h));
                 e.grf = grf_rmse(&analysis.vertical_grf_bw[0].mean, &self.grf);
-                match &e.agreement {
+                if let (Some(a), Some((train, other))) = (&e.agreement, self.fit.fold_sides()) {
+                    e.train = side_agreement(a, train);
+                    e.validation = side_agreement(a, other);
+                }
+                let scored = match self.fit.fold_sides() {
+                    Some(_) => e.train.as_ref(),
+                    None => e.agreement.as_ref(),
+                };
+                match scored {
                     Some(a) => {
                         e.loss = loss(&self.fit.loss, a, e.grf, converged)
                             + self.fit.loss.infeasible * infeasible.unwrap_or(0) as f64
                                 / self.subjects.len() as f64;
+                        if self.fit.loss.prior > 0.0 {
+                            e.prior = self.fit.prior_term(&x, &self.x0);
+                            e.loss += e.prior;
+                        }
                     }
                     None => e.failure = Some(format!("no curve of trial {}", self.fit.trial)),
                 }
@@ -249,7 +271,8 @@ fn context(args: &FitArgs) -> Result<FitContext> {
     if let Some(table) = &pattern.problem {
         base = base.overlaid(table, &gait_name)?;
     }
-    fit.start(&base, &label)
+    let x0 = fit
+        .start(&base, &label)
         .map_err(|e| super::exit::bad_input(e.to_string()))?;
     let reference = GaitReference::embedded()?;
     for (field, t) in [
@@ -297,6 +320,7 @@ fn context(args: &FitArgs) -> Result<FitContext> {
         });
     }
     Ok(FitContext {
+        x0,
         fit,
         base,
         subjects,
@@ -308,8 +332,8 @@ fn context(args: &FitArgs) -> Result<FitContext> {
     })
 }
 
-/// One row of `fit.csv`.
-fn csv_row(generation: usize, index: usize, kind: &str, e: &Eval) -> String {
+/// One row of `fit.csv` (the fold's and the prior's columns only when the fit file has them).
+fn csv_row(fit: &FitFile, generation: usize, index: usize, kind: &str, e: &Eval) -> String {
     let mut cells = vec![generation.to_string(), index.to_string(), kind.to_string()];
     cells.extend(e.x.iter().map(|v| format!("{:.6e}", v.exp())));
     let f = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.6}"));
@@ -320,6 +344,14 @@ fn csv_row(generation: usize, index: usize, kind: &str, e: &Eval) -> String {
     cells.push(f(e.holdout.as_ref().map(|a| a.curves)));
     cells.push(f(e.grf));
     cells.push(e.infeasible.map_or(String::new(), |n| n.to_string()));
+    if fit.fold.is_some() {
+        cells.push(f(e.train.as_ref().map(|a| a.curves)));
+        cells.push(f(e.validation.as_ref().map(|a| a.curves)));
+        cells.push(f(e.validation.as_ref().map(|a| curve_loss(&fit.loss, a))));
+    }
+    if fit.loss.prior > 0.0 {
+        cells.push(format!("{:.6}", e.prior));
+    }
     cells.push(e.converged.to_string());
     cells.push(e.iterations.to_string());
     cells.push(
@@ -345,10 +377,25 @@ struct EvalJson {
     infeasible: Option<usize>,
     /// Peak of the right foot's mean vertical GRF over the cycle (BW).
     grf_peak_bw: Option<f64>,
+    /// With a fold: the loss's side and the validation side (absent without a fold).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    train: Option<TrialAgreement>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    validation: Option<TrialAgreement>,
+    /// The validation side's curve loss (curves and ROM terms).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    validation_loss: Option<f64>,
+    /// The prior term in the loss (absent when the prior is off).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    prior: Option<f64>,
 }
 
-fn eval_json(names: &[String], e: &Eval) -> EvalJson {
+fn eval_json(fit: &FitFile, names: &[String], e: &Eval) -> EvalJson {
     EvalJson {
+        train: e.train.clone(),
+        validation: e.validation.clone(),
+        validation_loss: e.validation.as_ref().map(|a| curve_loss(&fit.loss, a)),
+        prior: (fit.loss.prior > 0.0).then_some(e.prior),
         weights: names
             .iter()
             .cloned()
@@ -400,6 +447,9 @@ struct FitJson {
     preset: String,
     trial: String,
     holdout: Option<String>,
+    /// The cross-validation fold (absent: none).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    fold: Option<String>,
     seed: u64,
     budget: usize,
     population: usize,
@@ -417,8 +467,9 @@ struct FitJson {
     curves: Vec<CurvesJson>,
 }
 
-/// The header of `fit.csv`: the evaluation, the free weights, then the loss terms.
-fn csv_header(names: &[String]) -> String {
+/// The header of `fit.csv`: the evaluation, the free weights, then the loss terms (a fold's train and
+/// validation figures and the prior only when the fit file has them, so older fit files give the same bytes).
+fn csv_header(fit: &FitFile, names: &[String]) -> String {
     let mut h = vec!["generation".to_string(), "evaluation".into(), "kind".into()];
     h.extend(names.iter().cloned());
     h.extend(
@@ -430,12 +481,23 @@ fn csv_header(names: &[String]) -> String {
             "holdout_curves_deg",
             "grf_rmse_bw",
             "infeasible",
-            "converged",
-            "iterations",
-            "failure",
         ]
         .map(String::from),
     );
+    if fit.fold.is_some() {
+        h.extend(
+            [
+                "train_curves_deg",
+                "validation_curves_deg",
+                "validation_loss",
+            ]
+            .map(String::from),
+        );
+    }
+    if fit.loss.prior > 0.0 {
+        h.push("prior".into());
+    }
+    h.extend(["converged", "iterations", "failure"].map(String::from));
     h.join(",")
 }
 
@@ -464,8 +526,20 @@ fn sensitivity(
         let evals = cx.map(&points, best.solutions.as_ref(), serial);
         for (i, pair) in evals.chunks(2).enumerate() {
             let (m, p) = (&pair[0], &pair[1]);
-            csv.push(csv_row(generation + 1, *evaluations, "sensitivity", m));
-            csv.push(csv_row(generation + 1, *evaluations + 1, "sensitivity", p));
+            csv.push(csv_row(
+                &cx.fit,
+                generation + 1,
+                *evaluations,
+                "sensitivity",
+                m,
+            ));
+            csv.push(csv_row(
+                &cx.fit,
+                generation + 1,
+                *evaluations + 1,
+                "sensitivity",
+                p,
+            ));
             *evaluations += 2;
             let step = (p.x[i] - m.x[i]) / 2.0;
             let d = if step > 0.0 {
@@ -494,10 +568,10 @@ pub fn run(args: FitArgs) -> Result<()> {
     let fit = &cx.fit;
     let names = fit.names();
     let x0 = fit.start(&cx.base, &fit.name)?;
-    let mut csv = vec![csv_header(&names)];
+    let mut csv = vec![csv_header(fit, &names)];
     // Evaluation 0: the hand-tuned preset from the pattern's guess.
     let start = cx.evaluate(&x0, None);
-    csv.push(csv_row(0, 0, "start", &start));
+    csv.push(csv_row(fit, 0, 0, "start", &start));
     if start.solutions.is_none() {
         return Err(super::exit::failure(
             super::exit::Code::NotConverged,
@@ -520,7 +594,7 @@ pub fn run(args: FitArgs) -> Result<()> {
         let evals = cx.map(&xs, warm, args.serial);
         let mut fitness = Vec::new();
         for (x, e) in xs.iter().zip(evals) {
-            csv.push(csv_row(generation, evaluations, "search", &e));
+            csv.push(csv_row(fit, generation, evaluations, "search", &e));
             fitness.push(e.loss + BOUND_PENALTY * fit.bound_violation(x));
             let incumbent = best.as_ref().unwrap_or(&start).loss;
             if e.solutions.is_some() && e.loss < incumbent {
@@ -552,7 +626,7 @@ pub fn run(args: FitArgs) -> Result<()> {
         &mut csv,
     );
     let fresh = cx.evaluate(&best.x, None);
-    csv.push(csv_row(generation + 2, evaluations, "fresh", &fresh));
+    csv.push(csv_row(fit, generation + 2, evaluations, "fresh", &fresh));
     let mut fitted = fit.configured(&cx.base, &best.x)?;
     // The fit's iteration limit is for its many warm-started solves; a user's solve keeps the preset's.
     fitted.max_iter = cx.base.max_iter;
@@ -577,16 +651,17 @@ pub fn run(args: FitArgs) -> Result<()> {
         preset: fit.preset.clone(),
         trial: fit.trial.clone(),
         holdout: fit.holdout.clone(),
+        fold: fit.fold.clone(),
         seed: fit.seed,
         budget: fit.budget,
         population: fit.population,
         evaluations,
         generations: generation,
         free: names.clone(),
-        hand_tuned: eval_json(&names, &start),
-        best: eval_json(&names, &best),
+        hand_tuned: eval_json(fit, &names, &start),
+        best: eval_json(fit, &names, &best),
         best_evaluation: best_index,
-        fresh: eval_json(&names, &fresh),
+        fresh: eval_json(fit, &names, &fresh),
         sensitivity,
         grf_right_bw: [grf(&start), grf(&best)],
         curves,

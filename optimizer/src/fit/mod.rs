@@ -15,6 +15,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::analysis::GroupAnalysis;
+use crate::analysis::reference::Side;
 use crate::gait::problem::ProblemConfig;
 
 /// A fit file that cannot be read or does not make a fit; names the file, the field and the value.
@@ -60,6 +61,10 @@ pub struct LossFactors {
     /// (`gait validate`'s verdict; 0: no replay, which saves about a second per subject and evaluation).
     #[serde(default)]
     pub infeasible: f64,
+    /// λ of the prior (ridge) term `λ Σᵢ (ln wᵢ − ln w0ᵢ)²` over the free weights, w0 the base preset's (0:
+    /// off). It keeps the fit near a preset known to work on every body unless the data pay for the move.
+    #[serde(default)]
+    pub prior: f64,
     /// Added to the loss of an evaluation whose solve did not converge (its curves are still counted).
     pub not_converged: f64,
     /// The whole loss of an evaluation that gives no curves at all (the problem cannot be built, the solve
@@ -83,6 +88,10 @@ pub struct FitFile {
     /// A second trial reported beside it, never in the loss (out of sample: `subject01`).
     #[serde(default)]
     pub holdout: Option<String>,
+    /// A cross-validation fold: `"right"` or `"left"` puts only that side's Table I rows in the curve and ROM
+    /// terms and reports the other side's as the validation (absent: all rows, no validation).
+    #[serde(default)]
+    pub fold: Option<String>,
     /// Seed of the search.
     pub seed: u64,
     /// Evaluations of the search (the start included; the sensitivity and the check come on top).
@@ -105,9 +114,22 @@ pub struct FitFile {
 impl FitFile {
     /// Parses and checks a fit file's text against the base configuration `base` (`file` labels errors).
     pub fn from_toml_str(text: &str, file: &str) -> Result<FitFile, FitError> {
-        let f: FitFile = toml::from_str(text).map_err(|e| FitError::Parse {
-            file: file.into(),
-            message: e.message().to_string(),
+        // The message names the offending line (`fold = 3`), which names the field and its value.
+        let f: FitFile = toml::from_str(text).map_err(|e| {
+            let line = e.span().map(|s| {
+                let start = text[..s.start].rfind('\n').map_or(0, |i| i + 1);
+                let end = text[s.start..]
+                    .find('\n')
+                    .map_or(text.len(), |i| s.start + i);
+                (text[..start].lines().count() + 1, text[start..end].trim())
+            });
+            FitError::Parse {
+                file: file.into(),
+                message: match line {
+                    Some((n, l)) if !l.is_empty() => format!("line {n}: `{l}`: {}", e.message()),
+                    _ => e.message().to_string(),
+                },
+            }
         })?;
         f.check(file)?;
         Ok(f)
@@ -174,11 +196,21 @@ impl FitFile {
                 ));
             }
         }
+        if let Some(fold) = &self.fold
+            && Side::parse(fold).is_none()
+        {
+            return Err(bad(
+                "fold",
+                format!("{fold:?}"),
+                "must be \"right\" or \"left\"",
+            ));
+        }
         let l = &self.loss;
         for (n, v) in [
             ("loss.curves", l.curves),
             ("loss.rom", l.rom),
             ("loss.grf", l.grf),
+            ("loss.prior", l.prior),
             ("loss.infeasible", l.infeasible),
             ("loss.not_converged", l.not_converged),
             ("loss.failed", l.failed),
@@ -232,6 +264,30 @@ impl FitFile {
             x.push(v.ln());
         }
         Ok(x)
+    }
+
+    /// The side whose rows are in the loss, and the validation side (`None`: no fold).
+    pub fn fold_sides(&self) -> Option<(Side, Side)> {
+        let train = Side::parse(self.fold.as_deref()?)?;
+        let other = match train {
+            Side::Right => Side::Left,
+            Side::Left => Side::Right,
+        };
+        Some((train, other))
+    }
+
+    /// The prior term `λ Σᵢ (clip(x)ᵢ − x0ᵢ)²` (`x0`: [`FitFile::start`]); exactly 0 when `loss.prior` is 0.
+    pub fn prior_term(&self, x: &[f64], x0: &[f64]) -> f64 {
+        if self.loss.prior == 0.0 {
+            return 0.0;
+        }
+        let d2: f64 = self
+            .clip(x)
+            .iter()
+            .zip(x0)
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum();
+        self.loss.prior * d2
     }
 
     /// A point of the search clipped into the log bounds.
@@ -340,6 +396,36 @@ pub fn trial_agreement(analysis: &GroupAnalysis, trial: &str) -> Option<TrialAgr
         min_pearson: rows.iter().map(|r| r.pearson).fold(f64::INFINITY, f64::min),
         rows,
     })
+}
+
+/// The agreement restricted to one side's rows (coordinate suffix `_r` / `_l`), its means recomputed; `None`
+/// when the trial has no row of that side.
+pub fn side_agreement(a: &TrialAgreement, side: Side) -> Option<TrialAgreement> {
+    let suffix = format!("_{}", side.code());
+    let rows: Vec<RowTerm> = a
+        .rows
+        .iter()
+        .filter(|r| r.coordinate.ends_with(&suffix))
+        .cloned()
+        .collect();
+    if rows.is_empty() {
+        return None;
+    }
+    let n = rows.len() as f64;
+    Some(TrialAgreement {
+        trial: a.trial.clone(),
+        curves: rows.iter().map(|r| r.rmse_offset_free).sum::<f64>() / n,
+        curves_plain: rows.iter().map(|r| r.rmse).sum::<f64>() / n,
+        rom: rows.iter().map(|r| r.rom_error.abs()).sum::<f64>() / n,
+        min_pearson: rows.iter().map(|r| r.pearson).fold(f64::INFINITY, f64::min),
+        rows,
+    })
+}
+
+/// The curve part of the loss (`curves × mean offset-free RMSE + rom × mean |ROM error|`) of an agreement: the
+/// figure a fold's validation side is judged by.
+pub fn curve_loss(factors: &LossFactors, a: &TrialAgreement) -> f64 {
+    factors.curves * a.curves + factors.rom * a.rom
 }
 
 /// OLI's right-foot vertical GRF on force plate 1 (`models/reference/oli_grf.csv`, made by
@@ -536,5 +622,126 @@ failed = 100.0
             central_differences(&[1.0, 2.0], &[3.0, 2.0], 0.5),
             [2.0, 0.0]
         );
+    }
+
+    #[test]
+    fn the_prior_is_a_ridge_on_the_clipped_log_weights_and_exactly_off_at_zero() {
+        let base = ProblemConfig::builtin("physical").unwrap();
+        let f = FitFile::from_toml_str(FIT, "t.toml").unwrap();
+        let x0 = f.start(&base, "t.toml").unwrap();
+        assert_eq!(f.loss.prior, 0.0);
+        assert_eq!(f.prior_term(&[x0[0] + 3.0, x0[1] - 1.0], &x0), 0.0);
+        let g = FitFile::from_toml_str(
+            &FIT.replacen("rom = 0.1", "rom = 0.1\nprior = 0.5", 1),
+            "t.toml",
+        )
+        .unwrap();
+        // 0.5 × (1² + 2²), inside the bounds.
+        assert!((g.prior_term(&[x0[0] + 1.0, x0[1] + 2.0], &x0) - 2.5).abs() < 1e-12);
+        // Outside the box the distance is taken from the clipped point (the bound penalty is separate).
+        let far = g.prior_term(&[1e5f64.ln() + 4.0, -3.0], &x0);
+        let at_bounds = 0.5 * ((1e5f64 / 17e3).ln().powi(2) + 0.1f64.ln().powi(2));
+        assert!((far - at_bounds).abs() < 1e-12, "{far} vs {at_bounds}");
+    }
+
+    #[test]
+    fn cma_es_with_the_prior_finds_the_ridge_minimizer_of_a_toy() {
+        // Data term (x − a)² with a one ln unit from the start on each coordinate: with λ the minimizer is
+        // x0 + (a − x0) / (1 + λ), shrunk towards the base preset; λ = 0 gives a itself.
+        let base = ProblemConfig::builtin("physical").unwrap();
+        for lambda in [0.0, 1.0, 3.0] {
+            let text = FIT.replacen("rom = 0.1", &format!("rom = 0.1\nprior = {lambda}"), 1);
+            let g = FitFile::from_toml_str(&text, "t.toml").unwrap();
+            let x0 = g.start(&base, "t.toml").unwrap();
+            let a = [x0[0] + 1.0, x0[1] - 1.0];
+            let f = |x: &[f64]| {
+                let d: f64 = x.iter().zip(&a).map(|(x, a)| (x - a) * (x - a)).sum();
+                d + g.prior_term(x, &x0) + 10.0 * g.bound_violation(x)
+            };
+            let (x, _, _) = cmaes::minimize(f, &x0, 0.5, 6, 7, 3000, 1e-14).unwrap();
+            for i in 0..2 {
+                let want = x0[i] + (a[i] - x0[i]) / (1.0 + lambda);
+                assert!((x[i] - want).abs() < 1e-4, "λ {lambda}: {x:?} vs {want}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_fold_scores_one_side_and_validates_on_the_other() {
+        let row = |c: &str, of: f64, rom: f64| RowTerm {
+            coordinate: c.into(),
+            rmse: of + 1.0,
+            rmse_offset_free: of,
+            pearson: of / 10.0,
+            rom_error: rom,
+        };
+        let a = TrialAgreement {
+            trial: "OLI".into(),
+            rows: vec![
+                row("hip_flexion_r", 1.0, -2.0),
+                row("knee_angle_r", 3.0, 4.0),
+                row("hip_flexion_l", 5.0, 1.0),
+                row("subtalar_angle_l", 7.0, -3.0),
+                row("knee_angle_l", 6.0, 2.0),
+            ],
+            curves: 0.0,
+            curves_plain: 0.0,
+            rom: 0.0,
+            min_pearson: 0.0,
+        };
+        let r = side_agreement(&a, Side::Right).unwrap();
+        let l = side_agreement(&a, Side::Left).unwrap();
+        assert_eq!(r.rows.len(), 2);
+        assert_eq!(l.rows.len(), 3);
+        assert!((r.curves - 2.0).abs() < 1e-12 && (r.rom - 3.0).abs() < 1e-12);
+        assert!((l.curves - 6.0).abs() < 1e-12 && (l.rom - 2.0).abs() < 1e-12);
+        assert!((l.curves_plain - 7.0).abs() < 1e-12 && (l.min_pearson - 0.5).abs() < 1e-12);
+        let f = FitFile::from_toml_str(
+            &FIT.replacen("seed = 1", "seed = 1\nfold = \"left\"", 1),
+            "t.toml",
+        )
+        .unwrap();
+        assert_eq!(f.fold_sides(), Some((Side::Left, Side::Right)));
+        assert!((curve_loss(&f.loss, &r) - 2.3).abs() < 1e-12);
+        assert_eq!(
+            FitFile::from_toml_str(FIT, "t.toml").unwrap().fold_sides(),
+            None
+        );
+        for (to, needle) in [
+            ("fold = \"up\"", "fold = \"up\""),
+            ("fold = 3", "`fold = 3`"),
+        ] {
+            let text = FIT.replacen("seed = 1", &format!("seed = 1\n{to}"), 1);
+            let e = FitFile::from_toml_str(&text, "t.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("t.toml") && e.contains(needle), "{e}");
+        }
+        let text = FIT.replacen("rom = 0.1", "rom = 0.1\nprior = -1.0", 1);
+        let e = FitFile::from_toml_str(&text, "t.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("loss.prior = -1"), "{e}");
+    }
+
+    #[test]
+    fn the_fit_files_written_before_the_prior_and_folds_have_both_off() {
+        for (name, text) in [
+            (
+                "oli_s01.toml",
+                include_str!("../../../models/fits/oli_s01.toml"),
+            ),
+            (
+                "oli_s01_grf.toml",
+                include_str!("../../../models/fits/oli_s01_grf.toml"),
+            ),
+            (
+                "oli_3s_feasible.toml",
+                include_str!("../../../models/fits/oli_3s_feasible.toml"),
+            ),
+        ] {
+            let f = FitFile::from_toml_str(text, name).unwrap();
+            assert_eq!((f.loss.prior, f.fold.as_deref()), (0.0, None), "{name}");
+        }
     }
 }
