@@ -60,6 +60,16 @@ fn bad_fit_files_are_refused_before_solving() {
         ("trial = \"OLI\"", "trial = \"BOB\"", &["trial", "BOB"][..]),
         ("[\"s01\"]", "[\"nobody.toml\"]", &["nobody.toml"][..]),
         ("rom = 0.1", "rom = -1.0", &["loss.rom"][..]),
+        (
+            "rom = 0.1",
+            "rom = 0.1\nprior = -0.5",
+            &["loss.prior", "-0.5"][..],
+        ),
+        (
+            "seed = 3",
+            "seed = 3\nfold = \"up\"",
+            &["fold", "\"up\"", "right"][..],
+        ),
     ]
     .into_iter()
     .enumerate()
