@@ -92,9 +92,6 @@ pub fn run(a: &MpcBenchArgs) -> Result<()> {
             mpc_step_outward: None,
             mpc_step_inward: None,
             mpc_step_forward: None,
-            mpc_boost: false,
-            mpc_boost_iters: None,
-            mpc_boost_threshold: None,
         };
         let mut s = args.settings()?;
         s.mixed = mixed;

@@ -13,7 +13,7 @@ use gait_optimizer::gait::problem::{GaitProblem, build_gait_problem};
 use gait_optimizer::outputs::ProblemRecord;
 use gait_validate::Plan;
 use gait_validate::mpc::{
-    Boost, MixedWindow, Mpc, MpcPlan, MpcPolicy, MpcSettings, MpcStats, StepAdjust, TickRecord,
+    MixedWindow, Mpc, MpcPlan, MpcPolicy, MpcSettings, MpcStats, StepAdjust, TickRecord,
     percentiles,
 };
 use gait_validate::replay::{Control, SharedPolicy};
@@ -87,17 +87,6 @@ pub struct MpcArgs {
     /// The largest foothold shift forward or back, m (default 0: sideways only; needs --mpc-step).
     #[arg(long, value_name = "M")]
     pub mpc_step_forward: Option<f64>,
-    /// Let an MPC tick whose line search did not take the full step iterate again (up to --mpc-boost-iters),
-    /// as after a push (needs --mpc).
-    #[arg(long)]
-    pub mpc_boost: bool,
-    /// The most iterations of a tick under --mpc-boost (default 2; needs --mpc-boost).
-    #[arg(long, value_name = "K")]
-    pub mpc_boost_iters: Option<usize>,
-    /// Only ticks whose capture-point error (CoM velocity error times √(z/g)) is at least this iterate
-    /// again, m (default 0: every tick; needs --mpc-boost).
-    #[arg(long, value_name = "M")]
-    pub mpc_boost_threshold: Option<f64>,
 }
 
 /// The default head of a mixed window (s): twenty of the plan's 10 ms nodes; shorter heads survive fewer
@@ -153,23 +142,6 @@ impl MpcArgs {
                     .to_string(),
             ));
         }
-        if self.mpc_boost && !self.mpc {
-            return Err(super::exit::bad_input(
-                "--mpc-boost: lets an MPC tick iterate again, needs --mpc".to_string(),
-            ));
-        }
-        for (flag, v) in [
-            ("mpc-boost-iters", self.mpc_boost_iters.map(|k| k as f64)),
-            ("mpc-boost-threshold", self.mpc_boost_threshold),
-        ] {
-            if let Some(v) = v
-                && !self.mpc_boost
-            {
-                return Err(super::exit::bad_input(format!(
-                    "--{flag} {v}: sets the MPC's extra iterations, needs --mpc-boost"
-                )));
-            }
-        }
         for (flag, v) in [
             ("mpc-step-gain", self.mpc_step_gain),
             ("mpc-step-outward", self.mpc_step_outward),
@@ -198,15 +170,6 @@ impl MpcArgs {
         })
     }
 
-    /// The disturbed ticks' iterations of `--mpc-boost` (`None` without it).
-    fn boost(&self) -> Option<Boost> {
-        let d = Boost::default();
-        self.mpc_boost.then(|| Boost {
-            iters: self.mpc_boost_iters.unwrap_or(d.iters),
-            threshold_m: self.mpc_boost_threshold.unwrap_or(d.threshold_m),
-        })
-    }
-
     /// The settings, checked.
     pub fn settings(&self) -> Result<MpcSettings> {
         let s = MpcSettings {
@@ -228,7 +191,6 @@ impl MpcArgs {
             )?,
             terrain: self.mpc_terrain,
             step: self.step(),
-            boost: self.boost(),
         };
         s.check("command line")
             .map_err(|e| super::exit::bad_input(format!("--{e}")))?;

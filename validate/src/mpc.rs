@@ -46,13 +46,10 @@ use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use std::time::Instant;
 
-pub mod boost;
 mod mixed;
 pub mod stepping;
 pub mod terrain;
 use crate::walk::FloorMap;
-pub use boost::Boost;
-use boost::Boosting;
 use mixed::Mix;
 pub use stepping::StepAdjust;
 use stepping::Stepping;
@@ -118,11 +115,6 @@ pub struct MpcSettings {
     /// foot's landing error ([`stepping`]). Off (`None`) by default: the plan's footholds.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub step: Option<StepAdjust>,
-    /// Let a tick whose line search did not take the full step iterate again (`--mpc-boost`), up to
-    /// [`Boost::iters`], when its capture-point error is at least [`Boost::threshold_m`] ([`boost`]): one
-    /// iteration per tick stalls after a push. Off (`None`) by default.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub boost: Option<Boost>,
 }
 
 /// A window of mixed node lengths ([`MpcSettings::mixed`], `--mpc-fine S --mpc-coarse C`): at least
@@ -162,7 +154,6 @@ impl Default for MpcSettings {
             mixed: None,
             terrain: false,
             step: None,
-            boost: None,
         }
     }
 }
@@ -199,9 +190,6 @@ impl MpcSettings {
                 self.threads.to_string(),
                 "must be in 1..=64",
             ));
-        }
-        if let Some(b) = &self.boost {
-            b.check(file, self.iters)?;
         }
         if let Some(st) = &self.step {
             st.check(file)?;
@@ -356,9 +344,6 @@ pub struct TickRecord {
     /// first state, and the appended plan nodes; 0 when no iteration ran).
     #[serde(default)]
     pub gaps_start: f64,
-    /// With [`MpcSettings::boost`]: the tick's capture-point error (m), which set its iterations.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub xcom_error: Option<f64>,
 }
 
 /// The figures of an MPC run: deterministic per tick, and the wall time of each tick's solve apart.
@@ -461,8 +446,6 @@ pub struct Mpc {
     floor: FloorMap,
     /// With [`MpcSettings::step`]: the foothold adjustment.
     stepping: Option<Stepping>,
-    /// With [`MpcSettings::boost`]: the disturbed ticks' iterations.
-    boosting: Option<Boosting>,
 }
 
 /// A pool node's contact: frame, planned reference (cycle frame), nodes back to its stance's first node.
@@ -615,7 +598,6 @@ impl Mpc {
             terrain,
             floor: FloorMap::default(),
             stepping,
-            boosting: settings.boost.map(|b| Boosting::new(plan, b)),
         })
     }
 
@@ -902,20 +884,6 @@ impl Mpc {
         if let Some(st) = self.stepping.as_mut() {
             st.set_offsets(&self.model, x, j);
         }
-        // With the boost, a disturbed tick may run up to its iterations, stopping after the first
-        // iteration past the usual count whose line search took the full step.
-        let base_iters = self.settings.iters;
-        let mut boosted = false;
-        let xcom_error = self.boosting.as_mut().map(|b| {
-            let e = b.error(&self.model, x, j);
-            boosted = e >= b.settings.threshold_m;
-            self.solver.settings.max_iter = if boosted {
-                b.settings.iters
-            } else {
-                base_iters
-            };
-            e
-        });
         if !self.settings.plan_contacts || self.terrain.is_some() {
             evaluated = evaluated.min(self.move_contacts(k, (cycle, j), x, anchor));
         }
@@ -937,7 +905,7 @@ impl Mpc {
                 gaps_start = info.ffeas;
             }
             step = if info.accepted { info.step } else { 0.0 };
-            !(boosted && info.iter + 1 >= base_iters && info.accepted && info.step == 1.0)
+            true
         };
         let r = self
             .solver
@@ -953,7 +921,6 @@ impl Mpc {
                 ok,
                 step,
                 gaps_start,
-                xcom_error,
             });
             self.stats.seconds.push(secs);
         }

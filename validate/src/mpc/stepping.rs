@@ -120,60 +120,13 @@ pub(super) struct Stepping {
     pub(super) items: Vec<Vec<Option<ItemStance>>>,
     /// Per pool node, per contact of its data: nodes back to its foot stance's first node ([`ALWAYS`]).
     pub(super) ref_back: Vec<Vec<i64>>,
-    /// The CoM velocity error against the plan.
-    com: ComVelocity,
-    /// This tick's offsets per foot (x, y; m).
-    pub(super) delta: [Vector2<f64>; 2],
-}
-
-/// The measured CoM's horizontal velocity error against the plan's at a cycle node, with the plan's
-/// `√(z_com / g)` there (the time constant that makes it a capture-point offset); buffers made once.
-pub(super) struct ComVelocity {
     /// Per cycle node: the plan's CoM velocity (x, y) and √(z_com / g).
     plan_com: Vec<(Vector2<f64>, f64)>,
+    /// This tick's offsets per foot (x, y; m).
+    pub(super) delta: [Vector2<f64>; 2],
     data: Data,
     q: DVector<f64>,
     v: DVector<f64>,
-}
-
-impl ComVelocity {
-    /// The plan's CoM velocities and time constants at its cycle nodes.
-    pub(super) fn new(plan: &MpcPlan) -> ComVelocity {
-        let model = &plan.model;
-        let mut data = Data::new(model);
-        let nq = model.nq;
-        let plan_com = (0..plan.nodes())
-            .map(|j| {
-                let q = plan.xs[j].rows(0, nq).into_owned();
-                let v = plan.xs[j].rows(nq, model.nv).into_owned();
-                let (c, vc) = center_of_mass_velocity(model, &mut data, &q, &v);
-                let g = model.gravity.linear.norm();
-                (Vector2::new(vc.x, vc.y), (c.z.max(0.0) / g).sqrt())
-            })
-            .collect();
-        ComVelocity {
-            plan_com,
-            data,
-            q: DVector::zeros(nq),
-            v: DVector::zeros(model.nv),
-        }
-    }
-
-    /// The measured state `x`'s CoM velocity minus the plan's at cycle node `j` (x, y; m/s), and the plan's
-    /// `√(z_com / g)` there (s). No allocation.
-    pub(super) fn error(
-        &mut self,
-        model: &Model,
-        x: &DVector<f64>,
-        j: usize,
-    ) -> (Vector2<f64>, f64) {
-        let nq = model.nq;
-        self.q.copy_from(&x.rows(0, nq));
-        self.v.copy_from(&x.rows(nq, model.nv));
-        let (_, vc) = center_of_mass_velocity(model, &mut self.data, &self.q, &self.v);
-        let (v_plan, tc) = self.plan_com[j];
-        (Vector2::new(vc.x, vc.y) - v_plan, tc)
-    }
 }
 
 /// Per cycle node `0..n` (cyclic), whether foot `foot` is in contact (`contacts`: the node's contact frames).
@@ -243,22 +196,40 @@ impl Stepping {
                     .collect()
             })
             .collect();
+        let mut data = Data::new(model);
+        let nq = model.nq;
+        let plan_com = (0..n)
+            .map(|j| {
+                let q = plan.xs[j].rows(0, nq).into_owned();
+                let v = plan.xs[j].rows(nq, model.nv).into_owned();
+                let (c, vc) = center_of_mass_velocity(model, &mut data, &q, &v);
+                let g = model.gravity.linear.norm();
+                (Vector2::new(vc.x, vc.y), (c.z.max(0.0) / g).sqrt())
+            })
+            .collect();
         Ok(Stepping {
             settings,
             frame_foot,
             items,
             ref_back,
-            com: ComVelocity::new(plan),
+            plan_com,
             delta: [Vector2::zeros(); 2],
+            data,
+            q: DVector::zeros(nq),
+            v: DVector::zeros(model.nv),
         })
     }
 
     /// Sets this tick's offsets from the measured state `x` at cycle node `j`: the capture-point offset of
     /// the CoM velocity error, clamped per foot. No allocation.
     pub(super) fn set_offsets(&mut self, model: &Model, x: &DVector<f64>, j: usize) {
-        let (dv, tc) = self.com.error(model, x, j);
+        let nq = model.nq;
+        self.q.copy_from(&x.rows(0, nq));
+        self.v.copy_from(&x.rows(nq, model.nv));
+        let (_, vc) = center_of_mass_velocity(model, &mut self.data, &self.q, &self.v);
+        let (v_plan, tc) = self.plan_com[j];
         let s = &self.settings;
-        let d = dv * (s.gain * tc);
+        let d = (Vector2::new(vc.x, vc.y) - v_plan) * (s.gain * tc);
         let dx = d.x.clamp(-s.forward_m, s.forward_m);
         // Left foot: outward is +y; right foot: outward is −y.
         self.delta[Foot::Left as usize] = Vector2::new(dx, d.y.clamp(-s.inward_m, s.outward_m));
