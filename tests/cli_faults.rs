@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{assert_clean_failure, gait, repo, stderr};
+use common::{assert_clean_failure, copy_dir, gait, repo, stderr};
 use gait_optimizer::outputs::{
     Manifest, OPTIMIZE_MANIFEST, VALIDATE_MANIFEST, check_plan_set, check_validation_set,
 };
@@ -57,17 +57,6 @@ fn one_iteration() -> &'static Path {
         check_plan_set(&out).expect("a complete set");
         out
     })
-}
-
-/// A copy of the directory `from` at `to` (files only).
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap() {
-        let e = e.unwrap();
-        if e.path().is_file() {
-            std::fs::copy(e.path(), to.join(e.file_name())).unwrap();
-        }
-    }
 }
 
 fn hidden_files(dir: &Path) -> Vec<String> {

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{gait, read_json, repo, stdout, walking_s01_once};
+use common::{mpc_walk, read_json, walking_s01_copy};
 use std::path::Path;
 
 /// The push (measured on s01: docs/notes/lateral.md).
@@ -16,12 +16,7 @@ const PUSH_PHASE: &str = "mid_stance_l";
 /// `gait walk` of the copy `own` of s01's plan, 3 cycles under the MPC with `iters` iterations per tick and the
 /// push in cycle 1; its `walk_mpc.json` and `mpc.json`.
 fn walk_pushed(own: &Path, iters: &str) -> (serde_json::Value, serde_json::Value) {
-    let args = [
-        "walk",
-        own.to_str().unwrap(),
-        "--cycles",
-        "3",
-        "--mpc",
+    let extra = [
         "--iters",
         iters,
         "--push-ns",
@@ -30,26 +25,13 @@ fn walk_pushed(own: &Path, iters: &str) -> (serde_json::Value, serde_json::Value
         PUSH_DIR,
         "--push-phase",
         PUSH_PHASE,
-        "--allow-fall",
     ];
-    let o = gait(&args, &repo());
-    assert_eq!(o.status.code(), Some(0), "{}", stdout(&o));
-    (
-        read_json(&own.join("walk_mpc.json")),
-        read_json(&own.join("mpc.json")),
-    )
+    (mpc_walk(own, &extra), read_json(&own.join("mpc.json")))
 }
 
 #[test]
 fn with_two_iterations_per_tick_the_mpc_survives_a_push_it_falls_on_with_one() {
-    let out = walking_s01_once();
-    let dir = tempfile::tempdir().unwrap();
-    let own = dir.path().join("s01");
-    std::fs::create_dir_all(&own).unwrap();
-    for e in std::fs::read_dir(&out).unwrap() {
-        let e = e.unwrap();
-        std::fs::copy(e.path(), own.join(e.file_name())).unwrap();
-    }
+    let (_dir, own) = walking_s01_copy();
     let (two, mpc) = walk_pushed(&own, "2");
     assert_eq!(
         two["fell"], false,

@@ -8,7 +8,10 @@
 
 mod common;
 
-use common::{assert_clean_failure, chained, gait, read_json, repo, stdout, walking_s01_once};
+use common::{
+    assert_clean_failure, chained, gait, mpc_walk, read_json, repo, walking_s01_copy,
+    walking_s01_once,
+};
 use gait_optimizer::algorithms::center_of_mass_velocity;
 use gait_optimizer::multibody::Data;
 use gait_optimizer::ocp::{ActionData, ActionModel};
@@ -272,26 +275,18 @@ fn the_shifted_cost_gradient_matches_finite_differences() {
 
 /// `gait walk` of s01 for 3 cycles under the MPC with a leftward push at right mid-stance: `walk_mpc.json`.
 fn walk_pushed(out: &std::path::Path, step: bool) -> serde_json::Value {
-    let mut args = vec![
-        "walk",
-        out.to_str().unwrap(),
-        "--cycles",
-        "3",
-        "--mpc",
+    let mut extra = vec![
         "--push-ns",
         PUSH_NS,
         "--push-dir-deg",
         PUSH_DIR,
         "--push-phase",
         PUSH_PHASE,
-        "--allow-fall",
     ];
     if step {
-        args.push("--mpc-step");
+        extra.push("--mpc-step");
     }
-    let o = gait(&args, &repo());
-    assert_eq!(o.status.code(), Some(0), "{}", stdout(&o));
-    read_json(&out.join("walk_mpc.json"))
+    mpc_walk(out, &extra)
 }
 
 /// The push of the walk test (measured: docs/notes/stepping.md).
@@ -301,14 +296,7 @@ const PUSH_PHASE: &str = "mid_stance_r";
 
 #[test]
 fn with_the_foothold_adjustment_the_mpc_survives_a_push_it_falls_on_without() {
-    let out = s01();
-    let dir = tempfile::tempdir().unwrap();
-    let own = dir.path().join("s01");
-    std::fs::create_dir_all(&own).unwrap();
-    for e in std::fs::read_dir(&out).unwrap() {
-        let e = e.unwrap();
-        std::fs::copy(e.path(), own.join(e.file_name())).unwrap();
-    }
+    let (_dir, own) = walking_s01_copy();
     let with = walk_pushed(&own, true);
     assert_eq!(
         with["fell"], false,

@@ -7,7 +7,9 @@
 
 mod common;
 
-use common::{assert_clean_failure, chained, gait, read_json, repo, stdout, walking_s01_once};
+use common::{
+    assert_clean_failure, chained, gait, mpc_walk, repo, walking_s01_copy, walking_s01_once,
+};
 use gait_optimizer::gait::foot::Side;
 use gait_optimizer::ocp::{ActionData, ActionModel};
 use gait_validate::mpc::terrain::{EDGE_CLEARANCE_M, OnFloor};
@@ -279,34 +281,16 @@ fn the_floor_cost_gradient_matches_finite_differences() {
 /// `gait walk` of s01 for 3 cycles under the MPC with a +1 cm step under the right foot (cycle 2): the
 /// `walk_mpc.json`.
 fn walk_up(out: &std::path::Path, terrain: bool) -> serde_json::Value {
-    let mut args = vec![
-        "walk",
-        out.to_str().unwrap(),
-        "--cycles",
-        "3",
-        "--mpc",
-        "--step-height",
-        "0.01",
-        "--allow-fall",
-    ];
+    let mut extra = vec!["--step-height", "0.01"];
     if terrain {
-        args.push("--mpc-terrain");
+        extra.push("--mpc-terrain");
     }
-    let o = gait(&args, &repo());
-    assert_eq!(o.status.code(), Some(0), "{}", stdout(&o));
-    read_json(&out.join("walk_mpc.json"))
+    mpc_walk(out, &extra)
 }
 
 #[test]
 fn told_the_floor_the_mpc_walks_over_a_step_up_it_falls_on_without() {
-    let out = s01();
-    let dir = tempfile::tempdir().unwrap();
-    let own = dir.path().join("s01");
-    std::fs::create_dir_all(&own).unwrap();
-    for e in std::fs::read_dir(&out).unwrap() {
-        let e = e.unwrap();
-        std::fs::copy(e.path(), own.join(e.file_name())).unwrap();
-    }
+    let (_dir, own) = walking_s01_copy();
     let with = walk_up(&own, true);
     assert_eq!(
         with["fell"], false,

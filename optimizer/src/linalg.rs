@@ -636,59 +636,52 @@ pub fn copy(dst: &mut DMatrix<f64>, src: &DMatrix<f64>) {
     dst.as_mut_slice().copy_from_slice(src.as_slice());
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn kernel_avx2(g: &Operands) {
-    let n = g.n;
-    // The portable kernel's column split (its last n % 4 columns are updated directly, its others through an
-    // accumulator), so that both give bit-identical results.
-    let n_main = n - n % 4;
-    let mut j = 0;
-    unsafe {
-        while j + avx::NC <= n_main {
-            avx::panel::<{ avx::NC }>(g, j);
-            j += avx::NC;
+/// A SIMD kernel's driver over the columns, for the micro-kernels of module `$m` under target feature `$feature`:
+/// the portable kernel's column split (its last n % 4 columns are updated directly, its others through an
+/// accumulator), so that every kernel gives bit-identical results.
+macro_rules! simd_kernel {
+    ($(#[$doc:meta])* $name:ident, $feature:literal, $m:ident) => {
+        $(#[$doc])*
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $feature)]
+        unsafe fn $name(g: &Operands) {
+            let n = g.n;
+            let n_main = n - n % 4;
+            let mut j = 0;
+            unsafe {
+                while j + $m::NC <= n_main {
+                    $m::panel::<{ $m::NC }>(g, j);
+                    j += $m::NC;
+                }
+                match n_main - j {
+                    1 => $m::panel::<1>(g, j),
+                    2 => $m::panel::<2>(g, j),
+                    3 => $m::panel::<3>(g, j),
+                    4 => $m::panel::<4>(g, j),
+                    5 => $m::panel::<5>(g, j),
+                    _ => {}
+                }
+                for j in n_main..n {
+                    $m::direct_column(g, j);
+                }
+            }
         }
-        match n_main - j {
-            1 => avx::panel::<1>(g, j),
-            2 => avx::panel::<2>(g, j),
-            3 => avx::panel::<3>(g, j),
-            4 => avx::panel::<4>(g, j),
-            5 => avx::panel::<5>(g, j),
-            _ => {}
-        }
-        for j in n_main..n {
-            avx::direct_column(g, j);
-        }
-    }
+    };
 }
 
-/// [`kernel_avx2`] on 8-lane registers: the same column split and, entry by entry, the same operations in the
-/// same order (so the same bits), twice the lanes per instruction.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn kernel_avx512(g: &Operands) {
-    let n = g.n;
-    let n_main = n - n % 4;
-    let mut j = 0;
-    unsafe {
-        while j + avx512::NC <= n_main {
-            avx512::panel::<{ avx512::NC }>(g, j);
-            j += avx512::NC;
-        }
-        match n_main - j {
-            1 => avx512::panel::<1>(g, j),
-            2 => avx512::panel::<2>(g, j),
-            3 => avx512::panel::<3>(g, j),
-            4 => avx512::panel::<4>(g, j),
-            5 => avx512::panel::<5>(g, j),
-            _ => {}
-        }
-        for j in n_main..n {
-            avx512::direct_column(g, j);
-        }
-    }
-}
+simd_kernel!(
+    /// The AVX2 kernel: 4-lane registers.
+    kernel_avx2,
+    "avx2",
+    avx
+);
+simd_kernel!(
+    /// [`kernel_avx2`] on 8-lane registers: entry by entry the same operations in the same order (so the same
+    /// bits), twice the lanes per instruction.
+    kernel_avx512,
+    "avx512f",
+    avx512
+);
 
 /// AVX-512 micro-kernels: [`avx`]'s on 16-row tiles of two 8-lane registers, the rows past the last full tile
 /// through lane masks (separate multiplies and adds, no FMA, as there).

@@ -102,6 +102,42 @@ pub fn walking_s01_once() -> PathBuf {
     .clone()
 }
 
+/// A copy of the directory `from` at `to` (files only).
+pub fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        if e.path().is_file() {
+            std::fs::copy(e.path(), to.join(e.file_name())).unwrap();
+        }
+    }
+}
+
+/// A test's own copy of [`walking_s01_once`]'s plan (walks write into their plan's directory): the temporary
+/// directory that holds it, and the copy.
+pub fn walking_s01_copy() -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let own = dir.path().join("s01");
+    copy_dir(&walking_s01_once(), &own);
+    (dir, own)
+}
+
+/// `gait walk OUT --cycles 3 --mpc EXTRA --allow-fall`, which must exit 0: its `walk_mpc.json`.
+pub fn mpc_walk(out: &Path, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec![
+        "walk",
+        out.to_str().unwrap(),
+        "--cycles",
+        "3",
+        "--mpc",
+        "--allow-fall",
+    ];
+    args.extend_from_slice(extra);
+    let o = gait(&args, &repo());
+    assert_eq!(o.status.code(), Some(0), "{}", stdout(&o));
+    read_json(&out.join("walk_mpc.json"))
+}
+
 /// `gait optimize` of the default subject with `preset` into `out`, quietly, with the further options `extra`.
 pub fn optimize_s01_with(out: &Path, preset: &str, extra: &[&str]) -> Output {
     let mut args = vec![
