@@ -139,11 +139,12 @@ impl FitContext {
                     .as_deref()
                     .and_then(|h| trial_agreement(&analysis, h));
                 e.grf = grf_rmse(&analysis.vertical_grf_bw[0].mean, &self.grf);
-                if let (Some(a), Some((train, other))) = (&e.agreement, self.fit.fold_sides()) {
+                let sides = self.fit.fold_sides();
+                if let (Some(a), Some((train, other))) = (&e.agreement, sides) {
                     e.train = side_agreement(a, train);
                     e.validation = side_agreement(a, other);
                 }
-                let scored = match self.fit.fold_sides() {
+                let scored = match sides {
                     Some(_) => e.train.as_ref(),
                     None => e.agreement.as_ref(),
                 };
@@ -152,10 +153,9 @@ impl FitContext {
                         e.loss = loss(&self.fit.loss, a, e.grf, converged)
                             + self.fit.loss.infeasible * infeasible.unwrap_or(0) as f64
                                 / self.subjects.len() as f64;
-                        if self.fit.loss.prior > 0.0 {
-                            e.prior = self.fit.prior_term(&x, &self.x0);
-                            e.loss += e.prior;
-                        }
+                        // Exactly 0 with the prior off, so the loss keeps its bits.
+                        e.prior = self.fit.prior_term(&x, &self.x0);
+                        e.loss += e.prior;
                     }
                     None => e.failure = Some(format!("no curve of trial {}", self.fit.trial)),
                 }

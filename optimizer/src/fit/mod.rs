@@ -368,6 +368,24 @@ pub struct TrialAgreement {
     pub min_pearson: f64,
 }
 
+impl TrialAgreement {
+    /// The agreement of `rows` with trial `trial`, their means; `None` without rows.
+    fn from_rows(trial: &str, rows: Vec<RowTerm>) -> Option<TrialAgreement> {
+        if rows.is_empty() {
+            return None;
+        }
+        let n = rows.len() as f64;
+        Some(TrialAgreement {
+            trial: trial.into(),
+            curves: rows.iter().map(|r| r.rmse_offset_free).sum::<f64>() / n,
+            curves_plain: rows.iter().map(|r| r.rmse).sum::<f64>() / n,
+            rom: rows.iter().map(|r| r.rom_error.abs()).sum::<f64>() / n,
+            min_pearson: rows.iter().map(|r| r.pearson).fold(f64::INFINITY, f64::min),
+            rows,
+        })
+    }
+}
+
 /// The agreement of `analysis` with the trial labelled `trial`; `None` when the trial has no curve row.
 pub fn trial_agreement(analysis: &GroupAnalysis, trial: &str) -> Option<TrialAgreement> {
     let mut rows = Vec::new();
@@ -384,18 +402,7 @@ pub fn trial_agreement(analysis: &GroupAnalysis, trial: &str) -> Option<TrialAgr
             rom_error: row.simulated.mean - d.reference.mean,
         });
     }
-    if rows.is_empty() {
-        return None;
-    }
-    let n = rows.len() as f64;
-    Some(TrialAgreement {
-        trial: trial.into(),
-        curves: rows.iter().map(|r| r.rmse_offset_free).sum::<f64>() / n,
-        curves_plain: rows.iter().map(|r| r.rmse).sum::<f64>() / n,
-        rom: rows.iter().map(|r| r.rom_error.abs()).sum::<f64>() / n,
-        min_pearson: rows.iter().map(|r| r.pearson).fold(f64::INFINITY, f64::min),
-        rows,
-    })
+    TrialAgreement::from_rows(trial, rows)
 }
 
 /// The agreement restricted to one side's rows (coordinate suffix `_r` / `_l`), its means recomputed; `None`
@@ -408,18 +415,7 @@ pub fn side_agreement(a: &TrialAgreement, side: Side) -> Option<TrialAgreement> 
         .filter(|r| r.coordinate.ends_with(&suffix))
         .cloned()
         .collect();
-    if rows.is_empty() {
-        return None;
-    }
-    let n = rows.len() as f64;
-    Some(TrialAgreement {
-        trial: a.trial.clone(),
-        curves: rows.iter().map(|r| r.rmse_offset_free).sum::<f64>() / n,
-        curves_plain: rows.iter().map(|r| r.rmse).sum::<f64>() / n,
-        rom: rows.iter().map(|r| r.rom_error.abs()).sum::<f64>() / n,
-        min_pearson: rows.iter().map(|r| r.pearson).fold(f64::INFINITY, f64::min),
-        rows,
-    })
+    TrialAgreement::from_rows(&a.trial, rows)
 }
 
 /// The curve part of the loss (`curves × mean offset-free RMSE + rom × mean |ROM error|`) of an agreement: the
