@@ -92,6 +92,7 @@ pub fn run(a: &MpcBenchArgs) -> Result<()> {
             mpc_step_outward: None,
             mpc_step_inward: None,
             mpc_step_forward: None,
+            mpc_measured_start: false,
         };
         let mut s = args.settings()?;
         s.mixed = mixed;

@@ -87,6 +87,10 @@ pub struct MpcArgs {
     /// The largest foothold shift forward or back, m (default 0: sideways only; needs --mpc-step).
     #[arg(long, value_name = "M")]
     pub mpc_step_forward: Option<f64>,
+    /// Start each MPC tick's warm start at the measured state instead of the shifted solution's first state
+    /// (with --mpc-step: more pushes survived at one iteration per tick; undisturbed tracking less close).
+    #[arg(long)]
+    pub mpc_measured_start: bool,
 }
 
 /// The default head of a mixed window (s): twenty of the plan's 10 ms nodes; shorter heads survive fewer
@@ -142,6 +146,11 @@ impl MpcArgs {
                     .to_string(),
             ));
         }
+        if self.mpc_measured_start && !self.mpc {
+            return Err(super::exit::bad_input(
+                "--mpc-measured-start: sets the MPC's warm start, needs --mpc".to_string(),
+            ));
+        }
         for (flag, v) in [
             ("mpc-step-gain", self.mpc_step_gain),
             ("mpc-step-outward", self.mpc_step_outward),
@@ -191,6 +200,7 @@ impl MpcArgs {
             )?,
             terrain: self.mpc_terrain,
             step: self.step(),
+            measured_start: self.mpc_measured_start,
         };
         s.check("command line")
             .map_err(|e| super::exit::bad_input(format!("--{e}")))?;

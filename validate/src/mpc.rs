@@ -115,6 +115,13 @@ pub struct MpcSettings {
     /// foot's landing error ([`stepping`]). Off (`None`) by default: the plan's footholds.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub step: Option<StepAdjust>,
+    /// Start each tick's warm start at the measured state (`--mpc-measured-start`): the shifted solution's
+    /// first state is replaced by the measured one (node 0 evaluated there), so the measured error enters
+    /// as node 1's gap `f(x, u_0) ⊖ x_1` instead of node 0's. With `--mpc-step` it survives more pushes at one
+    /// iteration per tick, where the solve from the shifted solution stalls, but tracks an undisturbed plan
+    /// less closely (docs/notes/session-21.md). Off by default.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub measured_start: bool,
 }
 
 /// A window of mixed node lengths ([`MpcSettings::mixed`], `--mpc-fine S --mpc-coarse C`): at least
@@ -154,6 +161,7 @@ impl Default for MpcSettings {
             mixed: None,
             terrain: false,
             step: None,
+            measured_start: false,
         }
     }
 }
@@ -903,6 +911,9 @@ impl Mpc {
         }
         self.win.x0.copy_from(&self.x);
         self.solver.is_feasible = false;
+        if self.settings.measured_start {
+            self.start_measured(evaluated);
+        }
         let t0 = Instant::now();
         let (mut step, mut gaps_start) = (0.0, 0.0);
         let mut last = |info: &IterationInfo| {
@@ -956,6 +967,19 @@ impl Mpc {
         target.cycle = cycle;
         target.anchor = anchor;
         self.last_tick_t = t;
+    }
+
+    /// [`MpcSettings::measured_start`]: the warm start's first state replaced by the measured one (in
+    /// `self.x`), node 0's data evaluated there unless the solve evaluates every node (`evaluated` 0).
+    fn start_measured(&mut self, evaluated: usize) {
+        self.solver.xs[0].copy_from(&self.x);
+        if evaluated > 0 {
+            self.win.running[0].calc(
+                &mut self.win.running_data[0],
+                &self.solver.xs[0],
+                Some(&self.solver.us[0]),
+            );
+        }
     }
 
     /// Whether a tick is due at the start of chained node `k` at time `t` (s from the walk's start).
