@@ -42,6 +42,12 @@ pub struct MpcBenchArgs {
     /// Keep the coarse nodes' integration error at the plan (no drift correction).
     #[arg(long)]
     pub coarse_plain: bool,
+    /// Move the coming footholds with the CoM's velocity error, as `gait walk --mpc-step`.
+    #[arg(long)]
+    pub step: bool,
+    /// Start each tick's warm start at the measured state, as `gait walk --mpc-measured-start`.
+    #[arg(long)]
+    pub measured_start: bool,
 }
 
 /// Runs `gait bench mpc`.
@@ -87,12 +93,12 @@ pub fn run(a: &MpcBenchArgs) -> Result<()> {
             mpc_coarse: 1,
             mpc_coarse_plain: false,
             mpc_terrain: false,
-            mpc_step: false,
+            mpc_step: a.step,
             mpc_step_gain: None,
             mpc_step_outward: None,
             mpc_step_inward: None,
             mpc_step_forward: None,
-            mpc_measured_start: false,
+            mpc_measured_start: a.measured_start,
         };
         let mut s = args.settings()?;
         s.mixed = mixed;
