@@ -171,13 +171,7 @@ pub fn run(a: RobustnessArgs) -> Result<()> {
                 .pushes
                 .iter()
                 .find(|t| t.phase == p && t.direction == d)
-                .map(|t| {
-                    if t.fell_ns.is_none() {
-                        format!("≥{:.1}", t.survived_ns)
-                    } else {
-                        format!("{:.1}", t.survived_ns)
-                    }
-                })
+                .map(|t| t.label(""))
                 .unwrap_or_default();
             print!(" {x:>9}");
         }

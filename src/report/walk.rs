@@ -188,10 +188,7 @@ fn robustness_tables(
                 r.pushes
                     .iter()
                     .find(|t| t.phase == *p && t.direction == *d)
-                    .map_or_else(String::new, |t| {
-                        let mark = if t.fell_ns.is_none() { "≥ " } else { "" };
-                        format!("{mark}{:.1}", t.survived_ns)
-                    })
+                    .map_or_else(String::new, |t| t.label(" "))
             }));
             row
         })
@@ -298,13 +295,7 @@ fn mpc_tables(subjects: &[SubjectInput], paragraphs: &mut Vec<String>, tables: &
             r.pushes
                 .iter()
                 .find(|t| t.phase == p && t.direction == d)
-                .map_or_else(
-                    || "n/a".into(),
-                    |t| {
-                        let mark = if t.fell_ns.is_none() { "≥ " } else { "" };
-                        format!("{mark}{:.1}", t.survived_ns)
-                    },
-                )
+                .map_or_else(|| "n/a".into(), |t| t.label(" "))
         };
         let mut header = vec!["Phase".to_string()];
         header.extend(DIRECTIONS.iter().map(|(d, _)| d.to_string()));

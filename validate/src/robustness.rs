@@ -197,6 +197,19 @@ pub struct PushThreshold {
     pub tries: Vec<(f64, bool)>,
 }
 
+impl PushThreshold {
+    /// The threshold as people read it (N·s, one decimal): `≥x` when the bisection's top push was survived,
+    /// `<x` when no push tried was survived (the smallest that fell), else the largest survived. `sep` goes
+    /// between the sign and the figure.
+    pub fn label(&self, sep: &str) -> String {
+        match self.fell_ns {
+            None => format!("≥{sep}{:.1}", self.survived_ns),
+            Some(fell) if !self.tries.iter().any(|&(_, ok)| ok) => format!("<{sep}{fell:.1}"),
+            Some(_) => format!("{:.1}", self.survived_ns),
+        }
+    }
+}
+
 /// `robustness.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RobustnessReport {
@@ -341,4 +354,37 @@ pub fn robustness_with(
         sweep,
         pushes,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn threshold(survived_ns: f64, fell_ns: Option<f64>, tries: &[(f64, bool)]) -> PushThreshold {
+        PushThreshold {
+            phase: PushPhase::MidStanceR,
+            direction: "left".into(),
+            direction_deg: 90.0,
+            survived_ns,
+            fell_ns,
+            tries: tries.to_vec(),
+        }
+    }
+
+    #[test]
+    fn a_threshold_reads_as_a_bound_when_the_bisection_found_no_edge() {
+        // The top push survived: a lower bound.
+        assert_eq!(threshold(40.0, None, &[(40.0, true)]).label(""), "≥40.0");
+        // An edge between a survived and a fallen push: the survived one.
+        let t = threshold(
+            20.0,
+            Some(30.0),
+            &[(40.0, false), (20.0, true), (30.0, false)],
+        );
+        assert_eq!(t.label(" "), "20.0");
+        // Nothing survived (one bisection step): an upper bound, not "0.0".
+        let t = threshold(0.0, Some(20.0), &[(40.0, false), (20.0, false)]);
+        assert_eq!(t.label(""), "<20.0");
+        assert_eq!(t.label(" "), "< 20.0");
+    }
 }
