@@ -38,7 +38,7 @@ use crate::error::ValidateError;
 use crate::replay::Policy;
 use gait_optimizer::algorithms::{forward_kinematics, update_frame_placements};
 use gait_optimizer::multibody::{Data, Model};
-use gait_optimizer::ocp::receding::{QuadraticValue, Shifted, Tilted};
+use gait_optimizer::ocp::receding::QuadraticValue;
 use gait_optimizer::ocp::{ActionData, ActionModel, ShootingProblem, State};
 use gait_optimizer::solvers::{IterationInfo, Settings, Solver, SolverKind, Status};
 use nalgebra::{DMatrix, DVector, Vector2, Vector3};
@@ -47,13 +47,15 @@ use std::sync::Arc;
 use std::time::Instant;
 
 mod mixed;
+mod pool;
 pub mod stepping;
 pub mod terrain;
 use crate::walk::FloorMap;
 use mixed::Mix;
+use pool::window_pool;
 pub use stepping::StepAdjust;
 use stepping::Stepping;
-use terrain::{FloorItem, FloorPool, on_floor};
+use terrain::{FloorItem, FloorPool};
 
 /// The MPC's settings (`gait walk --mpc --horizon S --rate HZ --iters K [--latency]`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -1090,52 +1092,6 @@ impl Policy for MpcPolicy {
             self.mpc.tell_floor(floor);
         }
     }
-}
-
-/// A window node.
-type Node = Arc<dyn ActionModel>;
-
-/// The pool of window nodes, two cycles of `plan` (the second [`Shifted`] one stride ahead): each node
-/// tilted by its cost gradient at the plan unless the plan's costates are kept, and on the told floor with
-/// [`MpcSettings::terrain`] (then also returned as the [`FloorPool`]'s fine nodes; `pool_t`: the nodes' times).
-fn window_pool(
-    plan: &MpcPlan,
-    settings: &MpcSettings,
-    pool_t: &[f64],
-) -> Result<(Vec<Node>, Option<FloorPool>), ValidateError> {
-    let n = plan.nodes();
-    let cycle: Vec<Arc<dyn ActionModel>> = if settings.plan_costate {
-        plan.models.clone()
-    } else {
-        (0..n)
-            .map(|i| {
-                Arc::new(Tilted::new(
-                    plan.models[i].clone(),
-                    (plan.xs[i].clone(), plan.us[i].clone()),
-                    plan.cost_gradients[i].clone(),
-                )) as Arc<dyn ActionModel>
-            })
-            .collect()
-    };
-    let mut pool: Vec<Arc<dyn ActionModel>> = cycle.clone();
-    for m in &cycle {
-        pool.push(Arc::new(Shifted::new(m.clone(), plan.stride)));
-    }
-    if !settings.terrain && settings.step.is_none() {
-        return Ok((pool, None));
-    }
-    let fine = on_floor(plan, &pool, pool_t, 1)?;
-    let pool = fine
-        .iter()
-        .map(|m| m.clone() as Arc<dyn ActionModel>)
-        .collect();
-    Ok((
-        pool,
-        Some(FloorPool {
-            fine,
-            coarse: Vec::new(),
-        }),
-    ))
 }
 
 /// Per pool node, its data's rigid contacts ([`ContactRef`]): frames and planned references read from the
