@@ -790,6 +790,32 @@ impl MjModel {
         Ok(())
     }
 
+    /// Whether MuJoCo clamps each actuator's `ctrl` to its `ctrlrange` (`mjDSBL_CLAMPCTRL` not set).
+    pub fn ctrl_clamping(&self) -> bool {
+        self.raw().opt.disableflags & (sys::mjDSBL_CLAMPCTRL as c_int) == 0
+    }
+
+    /// Switches MuJoCo's clamping of `ctrl` through a shared reference, as [`MjModel::set_dof_damping_shared`]
+    /// does the damping: a replay with implicit gains clamps the law's torque itself and then adds the damping's
+    /// compensation, which MuJoCo must not clamp again.
+    ///
+    /// # Safety
+    ///
+    /// No other reference to the model's `opt.disableflags` may be in use, and no simulation with this model may
+    /// run concurrently (on another thread) while this call writes it.
+    pub unsafe fn set_ctrl_clamping_shared(&self, on: bool) {
+        let flag = sys::mjDSBL_CLAMPCTRL as c_int;
+        // SAFETY: the pointer is valid for the lifetime of self, and the caller guarantees exclusive use.
+        unsafe {
+            let f = std::ptr::addr_of_mut!((*self.ptr.as_ptr()).opt.disableflags);
+            if on {
+                *f &= !flag;
+            } else {
+                *f |= flag;
+            }
+        }
+    }
+
     /// Whether contact constraints are enabled (`mjDSBL_CONTACT` not set).
     pub fn contacts_enabled(&self) -> bool {
         self.raw().opt.disableflags & (sys::mjDSBL_CONTACT as c_int) == 0

@@ -140,35 +140,52 @@ impl Control {
     }
 }
 
-/// Restores the models' dof damping changed by a replay's implicit gains, however the replay ends.
+/// Restores the models' dof damping and control clamping changed by a replay's implicit gains, however the
+/// replay ends.
 struct DampingGuard<'a> {
     models: Vec<&'a MjModel>,
     dofs: Vec<usize>,
     original: Vec<f64>,
+    /// Per model, whether MuJoCo clamped `ctrl` before the replay (switched off while `dofs` carry gains).
+    clamping: Vec<bool>,
 }
 
 impl<'a> DampingGuard<'a> {
+    /// Records the damping of `dofs` and, when there are any, switches MuJoCo's `ctrl` clamping off: the
+    /// replay clamps the law's torque and adds the implicit damping's compensation `d·v` after it, so that
+    /// the joint's net torque (`ctrl − d·v⁺`) is the clamped law's; MuJoCo clamping `ctrl` again would let
+    /// the damping act beyond the actuator's range.
     fn new(models: &[&'a MjModel], dofs: &[usize]) -> Result<Self, MujocoError> {
         let original = dofs
             .iter()
             .map(|&d| models[0].dof_damping(d))
             .collect::<Result<_, _>>()?;
+        let clamping = models.iter().map(|m| m.ctrl_clamping()).collect();
+        if !dofs.is_empty() {
+            for m in models {
+                // SAFETY: before the replay's first step; the replay is the models' only user (see set_damping).
+                unsafe { m.set_ctrl_clamping_shared(false) };
+            }
+        }
         Ok(Self {
             models: models.to_vec(),
             dofs: dofs.to_vec(),
             original,
+            clamping,
         })
     }
 }
 
 impl Drop for DampingGuard<'_> {
     fn drop(&mut self) {
-        for m in &self.models {
+        for (m, &clamp) in self.models.iter().zip(&self.clamping) {
             for (&dof, &d) in self.dofs.iter().zip(&self.original) {
                 // SAFETY: the replay's data is no longer stepping when the guard drops. The values were read
                 // from this model, so the call cannot fail.
                 let _ = unsafe { m.set_dof_damping_shared(dof, d) };
             }
+            // SAFETY: as above.
+            unsafe { m.set_ctrl_clamping_shared(clamp) };
         }
     }
 }
@@ -539,8 +556,9 @@ impl<'a> Controller<'a> {
         Ok(damping_changed)
     }
 
-    /// Writes the control into MuJoCo's `ctrl`, clamped to the actuators' ranges; marks the clamped joints in
-    /// `rec` and returns whether any was.
+    /// Writes the control into MuJoCo's `ctrl`, clamped to the actuators' ranges (with the implicit damping,
+    /// plus its compensation `d·v`, which MuJoCo does not clamp: [`DampingGuard::new`]); marks the clamped
+    /// joints in `rec` and returns whether any was.
     fn write(&self, d: &mut MjData<'_>, sim: &Sim, v: &DVector<f64>, rec: &mut RunRecord) -> bool {
         let mut any = false;
         let ctrl = d.ctrl_mut();
@@ -1003,6 +1021,67 @@ mod tests {
             gap < 0.02 * effect,
             "implicit vs explicit {gap}, the gain's effect {effect}"
         );
+    }
+
+    /// With `implicit_damping` a saturated joint's torque is the actuator's limit, as in the explicit law: the
+    /// damping's compensation `d·v` is added to `ctrl` after the law's clamp, and MuJoCo must not clamp the sum
+    /// again (it did, until 2026-12-24: the joint then got `limit − d·v`, a brake beyond the motor's range).
+    /// Checked at every step: MuJoCo's actuator force less the compensation is the clamped law, while the sum
+    /// is beyond the range; and MuJoCo's clamping is back on after the run.
+    #[test]
+    fn implicit_damping_keeps_a_saturated_joint_at_its_limit() {
+        let mut plan = crate::defect::tests::free_plan(0.01);
+        let nv = plan.model.nv;
+        let mut sim = Sim::new(&plan, &MujocoConfig::default()).unwrap();
+        sim.mj.set_contacts_enabled(false);
+        sim.mj.set_limits_enabled(false);
+        let j = 3;
+        let (lo, hi) = sim.ranges[j];
+        assert!(lo < 0.0 && hi > 0.0 && hi.is_finite(), "{lo} {hi}");
+        let name = &plan.traj.joint_names[j];
+        let dof = sim
+            .mj
+            .joint(sim.mj.id(ObjKind::Joint, name).unwrap())
+            .unwrap()
+            .2;
+        // Feedforward far above the limit, so that the law saturates at `hi` all node long, and a velocity gain
+        // whose compensation `d·v` at the joint's 10 rad/s is about the limit itself.
+        let d = hi / 10.0;
+        plan.gains.k[0].fill(0.0);
+        plan.gains.k[0][(j, nv + 6 + j)] = d;
+        plan.traj.tau[0][j] = 5.0 * hi;
+        plan.traj.v[0][6 + j] = 10.0;
+        plan.traj.v[1][6 + j] = 10.0;
+        let mut cfg = ValidationConfig::default();
+        cfg.replay.implicit_damping = true;
+        let (mut steps, mut beyond, mut worst) = (0, 0, 0.0f64);
+        replay_observed(
+            &plan,
+            &sim,
+            &Control::ClosedLoop,
+            &cfg,
+            AppliedForces::None,
+            &mut |s| {
+                let law = s.u[j].clamp(lo, hi);
+                let compensation = d * s.v[6 + j];
+                if !(lo..=hi).contains(&(law + compensation)) {
+                    beyond += 1;
+                }
+                worst = worst.max((s.data.qfrc_actuator()[dof] - compensation - law).abs());
+                steps += 1;
+                Ok(())
+            },
+        )
+        .unwrap();
+        assert!(
+            steps > 0 && beyond > 0,
+            "{beyond} of {steps} steps beyond the range: the test no longer discriminates"
+        );
+        assert!(
+            worst < 1e-9 * hi,
+            "the joint's torque left the clamped law by {worst} N·m ({beyond} of {steps} steps beyond the range)"
+        );
+        assert!(sim.mj.ctrl_clamping(), "MuJoCo's clamping restored");
     }
 
     /// The bilateral constraints of [`Sim::with_rigid_contacts`] hold the active contacts' points on the plan's
