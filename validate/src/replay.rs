@@ -1025,7 +1025,7 @@ mod tests {
 
     /// With `implicit_damping` a saturated joint's torque is the actuator's limit, as in the explicit law: the
     /// damping's compensation `d·v` is added to `ctrl` after the law's clamp, and MuJoCo must not clamp the sum
-    /// again (it did, until 2026-12-24: the joint then got `limit − d·v`, a brake beyond the motor's range).
+    /// again (else the joint gets `limit − d·v`, a brake beyond the motor's range).
     /// Checked at every step: MuJoCo's actuator force less the compensation is the clamped law, while the sum
     /// is beyond the range; and MuJoCo's clamping is back on after the run.
     #[test]
