@@ -804,16 +804,9 @@ impl MjModel {
     /// No other reference to the model's `opt.disableflags` may be in use, and no simulation with this model may
     /// run concurrently (on another thread) while this call writes it.
     pub unsafe fn set_ctrl_clamping_shared(&self, on: bool) {
-        let flag = sys::mjDSBL_CLAMPCTRL as c_int;
         // SAFETY: the pointer is valid for the lifetime of self, and the caller guarantees exclusive use.
-        unsafe {
-            let f = std::ptr::addr_of_mut!((*self.ptr.as_ptr()).opt.disableflags);
-            if on {
-                *f &= !flag;
-            } else {
-                *f |= flag;
-            }
-        }
+        let flags = unsafe { &mut *std::ptr::addr_of_mut!((*self.ptr.as_ptr()).opt.disableflags) };
+        set_disabled(flags, sys::mjDSBL_CLAMPCTRL as c_int, on);
     }
 
     /// Whether contact constraints are enabled (`mjDSBL_CONTACT` not set).
@@ -828,12 +821,7 @@ impl MjModel {
 
     /// Clears (`enabled`) or sets the `mjDSBL_*` bit `flag` of `opt.disableflags`.
     fn set_enabled(&mut self, flag: c_int, enabled: bool) {
-        let m = self.raw_mut();
-        if enabled {
-            m.opt.disableflags &= !flag;
-        } else {
-            m.opt.disableflags |= flag;
-        }
+        set_disabled(&mut self.raw_mut().opt.disableflags, flag, enabled);
     }
 
     /// Whether the integrator is `RK4` (which `mj_step1`/`mj_step2` do not support: `mj_step2` integrates
@@ -853,6 +841,15 @@ impl MjModel {
 
 mod data;
 pub use data::{Contact, MjData, WARNING_KINDS, WarningCount};
+
+/// Clears `flag` in MuJoCo's `disableflags` when `enabled`, else sets it.
+fn set_disabled(flags: &mut c_int, flag: c_int, enabled: bool) {
+    if enabled {
+        *flags &= !flag;
+    } else {
+        *flags |= flag;
+    }
+}
 
 #[cfg(test)]
 mod tests {

@@ -966,6 +966,20 @@ mod tests {
         }
     }
 
+    /// `plan`'s simulation without contacts and joint limits, and the MuJoCo dof of trajectory joint `j`.
+    fn free_sim(plan: &Plan, j: usize) -> (Sim, usize) {
+        let mut sim = Sim::new(plan, &MujocoConfig::default()).unwrap();
+        sim.mj.set_contacts_enabled(false);
+        sim.mj.set_limits_enabled(false);
+        let name = &plan.traj.joint_names[j];
+        let dof = sim
+            .mj
+            .joint(sim.mj.id(ObjKind::Joint, name).unwrap())
+            .unwrap()
+            .2;
+        (sim, dof)
+    }
+
     /// With `implicit_damping` the diagonal velocity gains act as MuJoCo joint damping during the run (which
     /// MuJoCo integrates implicitly), the law is the explicit one up to the implicit step's `−d·h·a` (0.3 % of
     /// the gain's own effect here), and the model's damping is restored afterwards.
@@ -981,15 +995,7 @@ mod tests {
         // the joint with up to about 10 N·m.
         plan.traj.v[1][6 + j] += 10.0;
         let mut cfg = ValidationConfig::default();
-        let mut sim = Sim::new(&plan, &MujocoConfig::default()).unwrap();
-        sim.mj.set_contacts_enabled(false);
-        sim.mj.set_limits_enabled(false);
-        let name = &plan.traj.joint_names[j];
-        let dof = sim
-            .mj
-            .joint(sim.mj.id(ObjKind::Joint, name).unwrap())
-            .unwrap()
-            .2;
+        let (sim, dof) = free_sim(&plan, j);
         let explicit =
             replay(&plan, &sim, &Control::ClosedLoop, &cfg, AppliedForces::None).unwrap();
         let open = replay(&plan, &sim, &Control::OpenLoop, &cfg, AppliedForces::None).unwrap();
@@ -1032,18 +1038,10 @@ mod tests {
     fn implicit_damping_keeps_a_saturated_joint_at_its_limit() {
         let mut plan = crate::defect::tests::free_plan(0.01);
         let nv = plan.model.nv;
-        let mut sim = Sim::new(&plan, &MujocoConfig::default()).unwrap();
-        sim.mj.set_contacts_enabled(false);
-        sim.mj.set_limits_enabled(false);
         let j = 3;
+        let (sim, dof) = free_sim(&plan, j);
         let (lo, hi) = sim.ranges[j];
         assert!(lo < 0.0 && hi > 0.0 && hi.is_finite(), "{lo} {hi}");
-        let name = &plan.traj.joint_names[j];
-        let dof = sim
-            .mj
-            .joint(sim.mj.id(ObjKind::Joint, name).unwrap())
-            .unwrap()
-            .2;
         // Feedforward far above the limit, so that the law saturates at `hi` all node long, and a velocity gain
         // whose compensation `d·v` at the joint's 10 rad/s is about the limit itself.
         let d = hi / 10.0;
