@@ -73,6 +73,10 @@ def main(dirs):
     def periodic(kt, kv, tt):
         return np.interp(np.mod(tt, period), kt, kv, period=period)
 
+    plans = []  # per plan: its knot fit and its trajectory (read once)
+    for dd in dirs:
+        fit = json.load(open(f"{dd}/problem.json"))["knot_fit"]
+        plans.append((fit, list(csv.DictReader(open(f"{dd}/trajectory.csv")))))
     rows = []
     for side in ("r", "l"):
         for base in JOINTS:
@@ -83,19 +87,17 @@ def main(dirs):
             r = lambda y: float(np.corrcoef(oli, y)[0, 1])
             kt, kv = knots(joint, None)
             out = {"joint": joint, "knots": r(periodic(kt, kv, tc))}
-            plans, fits = [], []
-            for dd in dirs:
-                fit = json.load(open(f"{dd}/problem.json"))["knot_fit"]
+            rs, fits = [], []
+            for fit, tr in plans:
                 kt, kv = knots(joint, fit)
                 fits.append(r(periodic(kt, kv, tc)))
-                tr = list(csv.DictReader(open(f"{dd}/trajectory.csv")))
                 t = np.array([float(x["time"]) for x in tr])
                 y = np.degrees([float(x[joint]) for x in tr])
                 ph = np.array([int(x["phase"]) for x in tr])
                 T = t[-1]
                 h0 = t[np.argmax(ph == (8 if side == "r" else 4))]
-                plans.append(r(np.interp(np.mod(h0 + s * T, T), t, y, period=T)))
-            out["fitted"], out["plan"] = float(np.mean(fits)), float(np.mean(plans))
+                rs.append(r(np.interp(np.mod(h0 + s * T, T), t, y, period=T)))
+            out["fitted"], out["plan"] = float(np.mean(fits)), float(np.mean(rs))
             rows.append(out)
     print(f"{'joint':18} {'knots':>6} {'fitted':>7} {'plan':>6}   (Pearson r against OLI; mean over {len(dirs)} plan(s))")
     for o in rows:
