@@ -1,6 +1,6 @@
 //! The loading ramp and force cap (docs/kinetics.md): the `kinetic` preset differs from `physical` only in their
-//! fields and its soft cycle closure, the other presets keep them off, their items sit on the nodes the docs name
-//! with the bounds the docs give, and bad values are refused by name.
+//! fields, its soft cycle closure and its passive written gains, the other presets keep them off, their items sit
+//! on the nodes the docs name with the bounds the docs give, and bad values are refused by name.
 
 mod common;
 
@@ -27,6 +27,12 @@ fn differences(a: &ProblemConfig, b: &ProblemConfig) -> Vec<String> {
                 }
             }
         } else if k != "preset" && b[k] != *v {
+            out.push(k.clone());
+        }
+    }
+    // A field written only when set (`passive_joint_gains`) is absent from one side.
+    for k in b.as_object().unwrap().keys() {
+        if a.get(k).is_none() {
             out.push(k.clone());
         }
     }
@@ -61,6 +67,7 @@ fn the_kinetic_preset_differs_from_physical_only_in_its_named_fields() {
         [
             "force_cap_bw",
             "loading_ramp_time",
+            "passive_joint_gains",
             "periodic",
             "periodic_contacts",
             "periodic_velocity_scale",
@@ -89,7 +96,9 @@ fn the_kinetic_preset_differs_from_physical_only_in_its_named_fields() {
             (0.0, 0.0),
             "{name}"
         );
+        assert!(!c.passive_joint_gains, "{name} writes the gains as solved");
     }
+    assert!(kinetic.passive_joint_gains);
 }
 
 #[test]

@@ -213,9 +213,13 @@ impl FitContext {
                 &p.subject.id,
             )?);
             if let (Some(n), Some((vcfg, mcfg))) = (infeasible.as_mut(), &self.mujoco) {
-                let gains = gait_optimizer::gait::trajectory::Gains {
+                let mut gains = gait_optimizer::gait::trajectory::Gains {
                     k: solver.gains.clone(),
                 };
+                // The gains `gait optimize` would write for this configuration (its own terms floored).
+                if config.passive_joint_gains {
+                    gains.make_passive();
+                }
                 let label = Path::new(&p.subject.id);
                 let plan =
                     gait_validate::Plan::new((*p.model).clone(), traj, gains, label, label, label)?;

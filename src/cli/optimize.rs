@@ -457,6 +457,9 @@ fn solve_one(
             gait_optimizer::solvers::periodic::periodic_gains(&mut gp.problem, &xs, &us, 50, 1e-6)?
                 .gains;
     }
+    if config.passive_joint_gains {
+        gains.make_passive();
+    }
     let t = &result.timings;
     let summary = Summary {
         subject: subject.id.clone(),

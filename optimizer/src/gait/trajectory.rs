@@ -455,6 +455,25 @@ impl Gains {
         }
         Ok(Gains { k })
     }
+
+    /// Floors every joint's own stiffness and damping at zero: in each `K_k` (torque row `j`, the joint of
+    /// free-flyer dof `6 + j`), the entries on that joint's angle and rate errors. On the plan's rigid contacts
+    /// a stance joint's own error cannot occur alone, so the backward pass leaves these terms free to be
+    /// anti-restoring; a compliant contact (MuJoCo's) lets the joint move alone, and a negative own damping
+    /// then rolls the stance foot over (docs/kinetics.md, "The gains' own terms"). Every other entry is kept.
+    pub fn make_passive(&mut self) {
+        for m in &mut self.k {
+            let (nu, ndx) = m.shape();
+            let nv = ndx / 2;
+            for j in 0..nu {
+                for col in [6 + j, nv + 6 + j] {
+                    if 6 + j < nv && m[(j, col)] < 0.0 {
+                        m[(j, col)] = 0.0;
+                    }
+                }
+            }
+        }
+    }
 }
 
 #[cfg(test)]
@@ -554,5 +573,36 @@ mod tests {
                 .contains("bytes")
         );
         assert!(Gains::from_bytes(b"nonsense-nonsense-nonsense", "g").is_err());
+    }
+
+    /// Only a joint's own angle and rate entries that are negative change (to zero): two joints on a free
+    /// flyer (nv = 8, ndx = 16), every entry negative or positive by a pattern.
+    #[test]
+    fn make_passive_floors_only_the_joints_own_negative_terms() {
+        let sign = |i: usize, j: usize, k: usize| if (i + j + k) % 2 == 0 { -1.0 } else { 1.0 };
+        let value = |i: usize, j: usize, k: usize| sign(i, j, k) * (1.0 + (i * 16 + j) as f64);
+        let before = Gains {
+            k: (0..2)
+                .map(|k| DMatrix::from_fn(2, 16, |i, j| value(i, j, k)))
+                .collect(),
+        };
+        let mut after = before.clone();
+        after.make_passive();
+        let mut floored = 0;
+        for (k, (b, a)) in before.k.iter().zip(&after.k).enumerate() {
+            for i in 0..2 {
+                for j in 0..16 {
+                    let own = j == 6 + i || j == 8 + 6 + i;
+                    if own && b[(i, j)] < 0.0 {
+                        assert_eq!(a[(i, j)], 0.0, "K_{k}[{i}][{j}]");
+                        floored += 1;
+                    } else {
+                        assert_eq!(a[(i, j)], b[(i, j)], "K_{k}[{i}][{j}]");
+                    }
+                }
+            }
+        }
+        // The four own entries are negative at node 0 and positive at node 1.
+        assert_eq!(floored, 4);
     }
 }

@@ -279,6 +279,13 @@ pub struct ProblemConfig {
     /// right and 7 mm short), and a periodic cost against contacts that do not close drags the stance feet off
     /// and under their references (docs/notes/robust.md).
     pub periodic_contacts: bool,
+    /// Write `gains.bin` with every joint's own stiffness and damping floored at zero
+    /// ([`Gains::make_passive`](crate::gait::trajectory::Gains::make_passive)); the solve is unchanged. The
+    /// force barriers of `kinetic_knee` leave the stance subtalar with a negative own damping that MuJoCo's
+    /// closed loop turns into a rolled foot at other speeds (docs/kinetics.md). Absent from a preset: off
+    /// (and not written to `problem.json` when off).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub passive_joint_gains: bool,
     /// Cost weights.
     pub weights: Weights,
     /// Solver: `box_fddp` (torque limits) or `fddp`.
