@@ -91,6 +91,10 @@ pub struct MpcArgs {
     /// (with --mpc-step: more pushes survived at one iteration per tick; undisturbed tracking less close).
     #[arg(long)]
     pub mpc_measured_start: bool,
+    /// Feed back with the plan's gains with every joint's own stiffness and damping floored at zero (more
+    /// pushes survived at the same tick cost; docs/notes/session-24.md).
+    #[arg(long)]
+    pub mpc_passive_gains: bool,
 }
 
 /// The default head of a mixed window (s): twenty of the plan's 10 ms nodes; shorter heads survive fewer
@@ -151,6 +155,13 @@ impl MpcArgs {
                 "--mpc-measured-start: sets the MPC's warm start, needs --mpc".to_string(),
             ));
         }
+        if self.mpc_passive_gains && !self.mpc {
+            return Err(super::exit::bad_input(
+                "--mpc-passive-gains: floors the MPC's feedback gains, needs --mpc (the plan's gains alone are \
+                 gains.bin, as written)"
+                    .to_string(),
+            ));
+        }
         for (flag, v) in [
             ("mpc-step-gain", self.mpc_step_gain),
             ("mpc-step-outward", self.mpc_step_outward),
@@ -201,6 +212,7 @@ impl MpcArgs {
             terrain: self.mpc_terrain,
             step: self.step(),
             measured_start: self.mpc_measured_start,
+            passive_gains: self.mpc_passive_gains,
         };
         s.check("command line")
             .map_err(|e| super::exit::bad_input(format!("--{e}")))?;

@@ -124,6 +124,14 @@ pub struct MpcSettings {
     /// less closely (docs/notes/session-21.md). Off by default.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub measured_start: bool,
+    /// Feed back with the plan's periodic gains with every joint's own stiffness and damping floored at zero
+    /// (`--mpc-passive-gains`, [`make_passive`](gait_optimizer::gait::trajectory::make_passive)), once when the
+    /// controller is made. A pushed walk leaves the plan's rigid stance, where a stance joint's anti-restoring
+    /// own terms (which the plan's contacts never excite) roll the foot; floored, more pushes are survived at
+    /// the same tick cost (docs/notes/session-24.md). Off by default; refused with `window_gains`, which does
+    /// not apply the plan's gains.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub passive_gains: bool,
 }
 
 /// A window of mixed node lengths ([`MpcSettings::mixed`], `--mpc-fine S --mpc-coarse C`): at least
@@ -164,6 +172,7 @@ impl Default for MpcSettings {
             terrain: false,
             step: None,
             measured_start: false,
+            passive_gains: false,
         }
     }
 }
@@ -210,6 +219,13 @@ impl MpcSettings {
                     "moves the window's contact references: not with mpc-plan-contacts",
                 ));
             }
+        }
+        if self.passive_gains && self.window_gains {
+            return Err(bad(
+                "mpc-passive-gains",
+                "true".into(),
+                "floors the plan's gains: not with mpc-window-gains, which applies the window's",
+            ));
         }
         if let Some(mx) = &self.mixed {
             if !(2..=10).contains(&mx.coarse) {
@@ -591,7 +607,14 @@ impl Mpc {
             xr: DVector::zeros(nx),
             dxr: DVector::zeros(ndx),
             dx: DVector::zeros(ndx),
-            plan_gains: plan.gains.clone(),
+            plan_gains: {
+                let mut g = plan.gains.clone();
+                if settings.passive_gains {
+                    g.iter_mut()
+                        .for_each(gait_optimizer::gait::trajectory::make_passive);
+                }
+                g
+            },
             damping_node: None,
             stats: MpcStats {
                 ticks: Vec::with_capacity(max_ticks),

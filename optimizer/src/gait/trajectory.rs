@@ -463,14 +463,19 @@ impl Gains {
     /// then rolls the stance foot over (docs/kinetics.md, "The gains' own terms"). Every other entry is kept.
     pub fn make_passive(&mut self) {
         for m in &mut self.k {
-            let (nu, ndx) = m.shape();
-            let nv = ndx / 2;
-            for j in 0..nu {
-                for col in [6 + j, nv + 6 + j] {
-                    if 6 + j < nv && m[(j, col)] < 0.0 {
-                        m[(j, col)] = 0.0;
-                    }
-                }
+            make_passive(m);
+        }
+    }
+}
+
+/// [`Gains::make_passive`] on one node's `nu × ndx` gain matrix (a free flyer's six velocity dofs first).
+pub fn make_passive(m: &mut DMatrix<f64>) {
+    let (nu, ndx) = m.shape();
+    let nv = ndx / 2;
+    for j in 0..nu {
+        for col in [6 + j, nv + 6 + j] {
+            if 6 + j < nv && m[(j, col)] < 0.0 {
+                m[(j, col)] = 0.0;
             }
         }
     }
