@@ -584,7 +584,13 @@ mod tests {
     /// flyer (nv = 8, ndx = 16), every entry negative or positive by a pattern.
     #[test]
     fn make_passive_floors_only_the_joints_own_negative_terms() {
-        let sign = |i: usize, j: usize, k: usize| if (i + j + k) % 2 == 0 { -1.0 } else { 1.0 };
+        let sign = |i: usize, j: usize, k: usize| {
+            if (i + j + k).is_multiple_of(2) {
+                -1.0
+            } else {
+                1.0
+            }
+        };
         let value = |i: usize, j: usize, k: usize| sign(i, j, k) * (1.0 + (i * 16 + j) as f64);
         let before = Gains {
             k: (0..2)
