@@ -6,26 +6,13 @@
 
 mod common;
 
-use common::{gait, read_json, repo, stderr, stdout};
+use common::{gait, optimize_walking, read_json, repo, stderr, stdout};
 
 #[test]
 fn s04_walks_two_cycles_under_mpc() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("s04");
-    let o = gait(
-        &[
-            "optimize",
-            "--subject",
-            "models/subjects/s04.toml",
-            "--preset",
-            "walking",
-            "--out",
-            out.to_str().unwrap(),
-            "-q",
-        ],
-        &repo(),
-    );
-    assert!(o.status.success(), "s04 must converge: {}", stderr(&o));
+    optimize_walking("s04", &out);
     let o = gait(
         &["walk", out.to_str().unwrap(), "--cycles", "2", "--mpc"],
         &repo(),

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{assert_clean_failure, gait, mpc_walk, read_json, repo, stderr};
+use common::{assert_clean_failure, gait, mpc_walk, optimize_walking, read_json, repo};
 
 /// s02 walked 3 cycles under the MPC, pushed 20 N·s backward at left mid-stance of cycle 1.
 fn pushed(own: &std::path::Path, extra: &[&str]) -> serde_json::Value {
@@ -27,20 +27,7 @@ fn pushed(own: &std::path::Path, extra: &[&str]) -> serde_json::Value {
 fn with_passive_gains_the_mpc_survives_a_push_it_falls_on_with_the_plans_gains() {
     let tmp = tempfile::tempdir().unwrap();
     let own = tmp.path().join("s02");
-    let o = gait(
-        &[
-            "optimize",
-            "--subject",
-            "models/subjects/s02.toml",
-            "--preset",
-            "walking",
-            "--out",
-            own.to_str().unwrap(),
-            "-q",
-        ],
-        &repo(),
-    );
-    assert!(o.status.success(), "optimize: {}", stderr(&o));
+    optimize_walking("s02", &own);
 
     let passive = pushed(&own, &["--mpc-passive-gains"]);
     assert_eq!(

@@ -89,6 +89,26 @@ pub fn optimize_s01(out: &Path, preset: &str) {
     assert!(o.status.success(), "s01 must converge: {}", stderr(&o));
 }
 
+/// `gait optimize` of `models/subjects/<id>.toml` with the `walking` preset into `out`, quietly; it must
+/// converge.
+pub fn optimize_walking(id: &str, out: &Path) {
+    let subject = format!("models/subjects/{id}.toml");
+    let o = gait(
+        &[
+            "optimize",
+            "--subject",
+            &subject,
+            "--preset",
+            "walking",
+            "--out",
+            out.to_str().unwrap(),
+            "-q",
+        ],
+        &repo(),
+    );
+    assert!(o.status.success(), "{id} must converge: {}", stderr(&o));
+}
+
 /// s01's `walking` plan, optimized once per test binary (the tests of one file share it); its directory.
 pub fn walking_s01_once() -> PathBuf {
     static DIR: std::sync::OnceLock<(tempfile::TempDir, PathBuf)> = std::sync::OnceLock::new();
