@@ -153,7 +153,8 @@ fn mpc_on_the_plan_reproduces_it_allocates_nothing_per_tick_and_is_deterministic
 
     // Between ticks the applied law is `u_i − K*_i (x ⊖ x_i)`: the window's solution `(x_i, u_i)` with the plan's
     // periodic gains `K*` (gains.bin's to 1e-9; recomputed on the rebuilt problem, so not bit for bit), not the window's own Riccati gains, which the stiff barriers
-    // make swing off the plan (docs/notes/mpcbody.md). Checked off the plan, where the two gains differ.
+    // make swing off the plan (docs/notes/mpcbody.md); by default with every joint's own stiffness and damping floored
+    // at zero (docs/notes/session-25.md). Checked off the plan, where the laws differ.
     let k = 30;
     let mut x = state(&plan, k);
     x[2] += 0.004;
@@ -162,16 +163,31 @@ fn mpc_on_the_plan_reproduces_it_allocates_nothing_per_tick_and_is_deterministic
     x2[1] += 0.002;
     x2[7 + 5] -= 0.01;
     x2[mp.state.nx() - 10] += 0.3;
+    // Every joint a little off, so that each own term the floor changes acts on the control.
+    let (nq, nvx) = (mp.state.nx() - mp.state.ndx() / 2, mp.state.ndx() / 2);
+    for j in 0..nvx - 6 {
+        x2[7 + j] += 1e-3 * (1 + j % 3) as f64;
+        x2[nq + 6 + j] -= 1e-2 * (1 + j % 2) as f64;
+    }
     let kmax = plan.gains.k[k].amax();
     let dk = (&mp.gains[k] - &plan.gains.k[k]).amax();
     assert!(
         dk <= 1e-9 * kmax,
         "MpcPlan's periodic gains are not gains.bin's: {dk:e}"
     );
+    let mut floored = mp.gains[k].clone();
+    gait_optimizer::gait::trajectory::make_passive(&mut floored);
+    assert!(
+        (&floored - &mp.gains[k]).amax() > 0.0,
+        "node {k}: no own term below zero, the floor is not exercised"
+    );
     let mut applied = Vec::new();
-    for window_gains in [false, true] {
+    // The three laws: the plan's gains floored (the default), as solved, and the window's own.
+    assert!(MpcSettings::default().passive_gains);
+    for (window_gains, passive_gains) in [(false, true), (false, false), (true, false)] {
         let st = MpcSettings {
             window_gains,
+            passive_gains,
             ..MpcSettings::default()
         };
         let mut m = Mpc::new(&mp, &st, 10).unwrap();
@@ -186,6 +202,8 @@ fn mpc_on_the_plan_reproduces_it_allocates_nothing_per_tick_and_is_deterministic
         mp.state.diff(&xs[0], &x2, &mut dx);
         let gains = if window_gains {
             m.solution_gains()[0].clone()
+        } else if passive_gains {
+            floored.clone()
         } else {
             mp.gains[k].clone()
         };
@@ -193,7 +211,8 @@ fn mpc_on_the_plan_reproduces_it_allocates_nothing_per_tick_and_is_deterministic
         let e = (&u - &expected).amax();
         assert!(
             e < 1e-9 * expected.amax(),
-            "window_gains {window_gains}: the applied control is not u_0 - K dx ({e:e} N·m off)"
+            "window_gains {window_gains}, passive_gains {passive_gains}: the applied control is not u_0 - K dx \
+             ({e:e} N·m off)"
         );
         let nv = mp.state.ndx() / 2;
         for (j, dj) in d.iter().enumerate() {
@@ -201,9 +220,11 @@ fn mpc_on_the_plan_reproduces_it_allocates_nothing_per_tick_and_is_deterministic
         }
         applied.push(u);
     }
-    let diff = (&applied[0] - &applied[1]).amax();
-    eprintln!("off the plan: plan's gains and window's gains apply controls {diff:.3e} N·m apart");
-    assert!(diff > 1e-6, "the two feedback gains gave the same control");
+    for (a, b, what) in [(0, 1, "floored and signed"), (1, 2, "plan's and window's")] {
+        let diff = (&applied[a] - &applied[b]).amax();
+        eprintln!("off the plan: the {what} gains apply controls {diff:.3e} N·m apart");
+        assert!(diff > 1e-6, "the {what} gains gave the same control");
+    }
 
     // Off-target landing: the body moved 2 cm forward and 1 cm left at tick k. Every stance of the window
     // that has begun by k is moved by that landing error (x, y; the plan's height), every later one

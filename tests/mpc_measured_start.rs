@@ -1,8 +1,11 @@
 //! The MPC's warm start started at the measured state (`gait walk --mpc --mpc-measured-start`,
 //! docs/notes/session-21.md): by default each tick's warm start keeps the shifted solution's first state and the
 //! measured error is node 0's gap; after a strong push the one iteration from there stalls. A guard on s01's
-//! periodic plan (`walking` preset): a 35 N·s backward push at left mid-stance that the default MPC falls on is
-//! survived with the measured start. No timing is asserted.
+//! periodic plan (`walking` preset): a 35 N·s backward push at left mid-stance that the MPC falls on is
+//! survived with the measured start. Both walks keep the plan's gains as solved (`--mpc-signed-gains`, the
+//! default until 2026-12-25, with which the option was chosen): with the floored gains of today's default the
+//! measured start survives fewer of the 72 target pushes (61 against 69) and no push was found that it alone
+//! saves (docs/notes/session-25.md). No timing is asserted.
 
 mod common;
 
@@ -13,6 +16,7 @@ use std::path::Path;
 /// further flags `extra`; its `walk_mpc.json` and `mpc.json`.
 fn walk_pushed(own: &Path, extra: &[&str]) -> (serde_json::Value, serde_json::Value) {
     let mut args = vec![
+        "--mpc-signed-gains",
         "--push-ns",
         "35",
         "--push-dir-deg",
@@ -25,7 +29,7 @@ fn walk_pushed(own: &Path, extra: &[&str]) -> (serde_json::Value, serde_json::Va
 }
 
 #[test]
-fn started_at_the_measured_state_the_mpc_survives_a_push_it_falls_on_by_default() {
+fn started_at_the_measured_state_the_mpc_survives_a_push_it_falls_on_otherwise() {
     let (_dir, own) = walking_s01_copy();
     let (measured, mpc) = walk_pushed(&own, &["--mpc-measured-start"]);
     assert_eq!(
@@ -42,7 +46,7 @@ fn started_at_the_measured_state_the_mpc_survives_a_push_it_falls_on_by_default(
     let (default, mpc) = walk_pushed(&own, &[]);
     assert_eq!(
         default["fell"], true,
-        "the default no longer falls on the push: the test no longer discriminates"
+        "without the option the MPC no longer falls on the push: the test no longer discriminates"
     );
     assert!(
         mpc["settings"].get("measured_start").is_none(),

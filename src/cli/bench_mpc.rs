@@ -48,9 +48,9 @@ pub struct MpcBenchArgs {
     /// Start each tick's warm start at the measured state, as `gait walk --mpc-measured-start`.
     #[arg(long)]
     pub measured_start: bool,
-    /// Floor the plan's gains' own terms, as `gait walk --mpc-passive-gains`.
+    /// Keep the plan's gains as solved, as `gait walk --mpc-signed-gains`.
     #[arg(long)]
-    pub passive_gains: bool,
+    pub signed_gains: bool,
 }
 
 /// Runs `gait bench mpc`.
@@ -102,7 +102,7 @@ pub fn run(a: &MpcBenchArgs) -> Result<()> {
             mpc_step_inward: None,
             mpc_step_forward: None,
             mpc_measured_start: a.measured_start,
-            mpc_passive_gains: a.passive_gains,
+            mpc_signed_gains: a.signed_gains,
         };
         let mut s = args.settings()?;
         s.mixed = mixed;

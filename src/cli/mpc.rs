@@ -91,10 +91,11 @@ pub struct MpcArgs {
     /// (with --mpc-step: more pushes survived at one iteration per tick; undisturbed tracking less close).
     #[arg(long)]
     pub mpc_measured_start: bool,
-    /// Feed back with the plan's gains with every joint's own stiffness and damping floored at zero (more
-    /// pushes survived at the same tick cost; docs/notes/session-24.md).
+    /// Feed back with the plan's gains as solved, the stance joints' anti-restoring own stiffness and damping
+    /// included (the MPC's law before 2026-12-25). By default every joint's own terms are floored at zero,
+    /// which survives more pushes at the same tick cost (docs/notes/session-25.md).
     #[arg(long)]
-    pub mpc_passive_gains: bool,
+    pub mpc_signed_gains: bool,
 }
 
 /// The default head of a mixed window (s): twenty of the plan's 10 ms nodes; shorter heads survive fewer
@@ -155,10 +156,17 @@ impl MpcArgs {
                 "--mpc-measured-start: sets the MPC's warm start, needs --mpc".to_string(),
             ));
         }
-        if self.mpc_passive_gains && !self.mpc {
+        if self.mpc_signed_gains && !self.mpc {
             return Err(super::exit::bad_input(
-                "--mpc-passive-gains: floors the MPC's feedback gains, needs --mpc (the plan's gains alone are \
+                "--mpc-signed-gains: sets the MPC's feedback gains, needs --mpc (the plan's gains alone are \
                  gains.bin, as written)"
+                    .to_string(),
+            ));
+        }
+        if self.mpc_signed_gains && self.mpc_window_gains {
+            return Err(super::exit::bad_input(
+                "--mpc-signed-gains: keeps the plan's gains as solved, not with --mpc-window-gains, which \
+                 applies the window's own"
                     .to_string(),
             ));
         }
@@ -212,7 +220,7 @@ impl MpcArgs {
             terrain: self.mpc_terrain,
             step: self.step(),
             measured_start: self.mpc_measured_start,
-            passive_gains: self.mpc_passive_gains,
+            passive_gains: !self.mpc_signed_gains && !self.mpc_window_gains,
         };
         s.check("command line")
             .map_err(|e| super::exit::bad_input(format!("--{e}")))?;

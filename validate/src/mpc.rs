@@ -125,12 +125,13 @@ pub struct MpcSettings {
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub measured_start: bool,
     /// Feed back with the plan's periodic gains with every joint's own stiffness and damping floored at zero
-    /// (`--mpc-passive-gains`, [`make_passive`](gait_optimizer::gait::trajectory::make_passive)), once when the
-    /// controller is made. A pushed walk leaves the plan's rigid stance, where a stance joint's anti-restoring
-    /// own terms (which the plan's contacts never excite) roll the foot; floored, more pushes are survived at
-    /// the same tick cost (docs/notes/session-24.md). Off by default; refused with `window_gains`, which does
-    /// not apply the plan's gains.
-    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    /// ([`make_passive`](gait_optimizer::gait::trajectory::make_passive)), once when the controller is made. A
+    /// pushed walk leaves the plan's rigid stance, where a stance joint's anti-restoring own terms (which the
+    /// plan's contacts never excite) roll the foot; floored, more pushes are survived at the same tick cost
+    /// (docs/notes/session-24.md, session-25.md). On by default (`--mpc-signed-gains` turns it off); refused
+    /// with `window_gains`, which does not apply the plan's gains. A file without the field was written
+    /// before the floor existed, and reads as off.
+    #[serde(default)]
     pub passive_gains: bool,
 }
 
@@ -172,7 +173,7 @@ impl Default for MpcSettings {
             terrain: false,
             step: None,
             measured_start: false,
-            passive_gains: false,
+            passive_gains: true,
         }
     }
 }
@@ -222,9 +223,10 @@ impl MpcSettings {
         }
         if self.passive_gains && self.window_gains {
             return Err(bad(
-                "mpc-passive-gains",
+                "passive_gains",
                 "true".into(),
-                "floors the plan's gains: not with mpc-window-gains, which applies the window's",
+                "floors the plan's gains (the default): turn it off with window_gains, which applies the \
+                 window's own",
             ));
         }
         if let Some(mx) = &self.mixed {
