@@ -84,7 +84,7 @@ pub struct MpcArgs {
     /// The largest lateral foothold shift towards the other foot, m (default 0.05; needs --mpc-step).
     #[arg(long, value_name = "M")]
     pub mpc_step_inward: Option<f64>,
-    /// The largest foothold shift forward or back, m (default 0: sideways only; needs --mpc-step).
+    /// The largest foothold shift forward or back, m (default 0.05; 0: sideways only; needs --mpc-step).
     #[arg(long, value_name = "M")]
     pub mpc_step_forward: Option<f64>,
     /// Start each MPC tick's warm start at the measured state instead of the shifted solution's first state

@@ -34,9 +34,9 @@ pub struct StepAdjust {
     pub outward_m: f64,
     /// Largest lateral shift towards the other foot (m): keeps the feet from crossing.
     pub inward_m: f64,
-    /// Largest shift along the walking direction, either way (m; 0, the default: lateral shifts only; forward
-    /// and backward pushes are recovered without moving the footholds, and moving them up to 15 cm lost
-    /// them: docs/notes/stepping.md).
+    /// Largest shift along the walking direction, either way (m; 0.05 by default: a short step back or ahead
+    /// saves a backward push the lateral shifts alone fall on, where 15 cm lost forward pushes; 0: lateral
+    /// shifts only, the default before 2026-12-25; docs/notes/stepping.md, session-25.md).
     pub forward_m: f64,
 }
 
@@ -46,7 +46,7 @@ impl Default for StepAdjust {
             gain: 1.0,
             outward_m: 0.15,
             inward_m: 0.05,
-            forward_m: 0.0,
+            forward_m: 0.05,
         }
     }
 }
