@@ -8,7 +8,7 @@ mod common;
 
 use common::{chained, optimize_s01};
 use gait_validate::Plan;
-use gait_validate::mpc::{Mpc, MpcPlan, MpcSettings};
+use gait_validate::mpc::{Feedback, Mpc, MpcPlan, MpcSettings};
 use gaitopt::cli::mpc::mpc_plan;
 use nalgebra::DVector;
 
@@ -183,11 +183,14 @@ fn mpc_on_the_plan_reproduces_it_allocates_nothing_per_tick_and_is_deterministic
     );
     let mut applied = Vec::new();
     // The three laws: the plan's gains floored (the default), as solved, and the window's own.
-    assert!(MpcSettings::default().passive_gains);
-    for (window_gains, passive_gains) in [(false, true), (false, false), (true, false)] {
+    assert_eq!(MpcSettings::default().feedback, Feedback::PlanFloored);
+    for feedback in [
+        Feedback::PlanFloored,
+        Feedback::PlanSigned,
+        Feedback::Window,
+    ] {
         let st = MpcSettings {
-            window_gains,
-            passive_gains,
+            feedback,
             ..MpcSettings::default()
         };
         let mut m = Mpc::new(&mp, &st, 10).unwrap();
@@ -200,23 +203,24 @@ fn mpc_on_the_plan_reproduces_it_allocates_nothing_per_tick_and_is_deterministic
         let (xs, us, _) = m.solution();
         let mut dx = DVector::zeros(mp.state.ndx());
         mp.state.diff(&xs[0], &x2, &mut dx);
-        let gains = if window_gains {
-            m.solution_gains()[0].clone()
-        } else if passive_gains {
-            floored.clone()
-        } else {
-            mp.gains[k].clone()
+        let gains = match feedback {
+            Feedback::Window => m.solution_gains()[0].clone(),
+            Feedback::PlanFloored => floored.clone(),
+            Feedback::PlanSigned => mp.gains[k].clone(),
         };
         let expected = &us[0] - &gains * &dx;
         let e = (&u - &expected).amax();
         assert!(
             e < 1e-9 * expected.amax(),
-            "window_gains {window_gains}, passive_gains {passive_gains}: the applied control is not u_0 - K dx \
+            "{feedback:?}: the applied control is not u_0 - K dx \
              ({e:e} N·m off)"
         );
-        let nv = mp.state.ndx() / 2;
         for (j, dj) in d.iter().enumerate() {
-            assert_eq!(*dj, gains[(j, nv + 6 + j)].max(0.0), "damping of joint {j}");
+            assert_eq!(
+                *dj,
+                gains[(j, nvx + 6 + j)].max(0.0),
+                "damping of joint {j}"
+            );
         }
         applied.push(u);
     }

@@ -13,7 +13,7 @@ use gait_optimizer::gait::problem::{GaitProblem, build_gait_problem};
 use gait_optimizer::outputs::ProblemRecord;
 use gait_validate::Plan;
 use gait_validate::mpc::{
-    MixedWindow, Mpc, MpcPlan, MpcPolicy, MpcSettings, MpcStats, StepAdjust, TickRecord,
+    Feedback, MixedWindow, Mpc, MpcPlan, MpcPolicy, MpcSettings, MpcStats, StepAdjust, TickRecord,
     percentiles,
 };
 use gait_validate::replay::{Control, SharedPolicy};
@@ -198,6 +198,17 @@ impl MpcArgs {
         })
     }
 
+    /// The feedback law of `--mpc-window-gains` and `--mpc-signed-gains` (refused together by `check`).
+    fn feedback(&self) -> Feedback {
+        if self.mpc_window_gains {
+            Feedback::Window
+        } else if self.mpc_signed_gains {
+            Feedback::PlanSigned
+        } else {
+            Feedback::PlanFloored
+        }
+    }
+
     /// The settings, checked.
     pub fn settings(&self) -> Result<MpcSettings> {
         let s = MpcSettings {
@@ -210,7 +221,7 @@ impl MpcArgs {
             plan_contacts: self.mpc_plan_contacts,
             recalc_all: false,
             plan_costate: self.mpc_plan_costate,
-            window_gains: self.mpc_window_gains,
+            feedback: self.feedback(),
             mixed: mixed_window(
                 self.mpc_fine,
                 self.mpc_coarse,
@@ -220,7 +231,6 @@ impl MpcArgs {
             terrain: self.mpc_terrain,
             step: self.step(),
             measured_start: self.mpc_measured_start,
-            passive_gains: !self.mpc_signed_gains && !self.mpc_window_gains,
         };
         s.check("command line")
             .map_err(|e| super::exit::bad_input(format!("--{e}")))?;

@@ -25,7 +25,7 @@
 //! iterations. Between ticks the control at each MuJoCo step is `u*_i − K_i (x ⊖ x*_i(t))` with `i` the
 //! solution's node at that time, `x*` interpolated between its nodes and `K_i` the plan's periodic gains at
 //! that node (the gains of `gait walk` without MPC). The window's own Riccati gains
-//! ([`MpcSettings::window_gains`]) are computed at the warm start, off the plan, where the stiff barriers of
+//! ([`Feedback::Window`]) are computed at the warm start, off the plan, where the stiff barriers of
 //! the gait problem (ground clearance, friction cone and centre of pressure, a few mm or N wide) change their
 //! curvature by orders of magnitude: measured on s04, rows of them 10³ N·m per unit away from the plan's, and
 //! s02 and s04 fell with them undisturbed (docs/notes/mpcbody.md). With `latency`, a tick's solution is
@@ -57,8 +57,28 @@ pub use stepping::StepAdjust;
 use stepping::Stepping;
 use terrain::{FloorItem, FloorPool};
 
-/// The MPC's settings (`gait walk --mpc --horizon S --rate HZ --iters K [--latency]`).
+/// The feedback law between ticks ([`MpcSettings::feedback`]): `u = u_i − K_i (x ⊖ x_i)` with the window's
+/// solution `(x_i, u_i)` and one of three gains `K_i`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Feedback {
+    /// The plan's periodic gains with every joint's own stiffness and damping floored at zero
+    /// ([`make_passive`](gait_optimizer::gait::trajectory::make_passive)), once when the controller is made.
+    /// A pushed walk leaves the plan's rigid stance, where a stance joint's anti-restoring own terms (which
+    /// the plan's contacts never excite) roll the foot; floored, more pushes are survived at the same tick
+    /// cost (docs/notes/session-24.md, session-25.md). The default.
+    #[default]
+    PlanFloored,
+    /// The plan's periodic gains as solved (`--mpc-signed-gains`; the default before 2026-12-25).
+    PlanSigned,
+    /// The window solution's own Riccati gains (`--mpc-window-gains`), computed at the warm start, off the
+    /// plan (docs/notes/mpcbody.md).
+    Window,
+}
+
+/// The MPC's settings (`gait walk --mpc --horizon S --rate HZ --iters K [--latency]`). Written to and read
+/// from `mpc.json` as [`SettingsJson`], which keeps the file's fields as they were before [`Feedback`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(into = "SettingsJson", try_from = "SettingsJson")]
 pub struct MpcSettings {
     /// Horizon (s).
     pub horizon_s: f64,
@@ -81,12 +101,10 @@ pub struct MpcSettings {
     /// of that stance; zero on the plan, so an MPC on the plan still reproduces it), so that the
     /// optimizer's Baumgarte contacts (Kp = 100 s⁻²) do not drag an off-target landing back onto the plan's
     /// placement (docs/notes/mpcrt.md).
-    #[serde(default)]
     pub plan_contacts: bool,
     /// Evaluate every window node at the start of each tick's solve. Off by default: the nodes shifted from
     /// the last tick keep their data (evaluated at the same state and control; same bits), and only the new
     /// nodes, the nodes whose contact references moved, and the terminal are evaluated.
-    #[serde(default)]
     pub recalc_all: bool,
     /// Keep the plan's costates in the window (the formulation before 2026-12-24: the nodes' own costs and a
     /// terminal cost-to-go with the plan's gradient `V_x`). Off by default: every window node's cost is
@@ -94,45 +112,28 @@ pub struct MpcSettings {
     /// the plan is a stationary point of every window with zero costates. With the plan's costates, large
     /// near the end of a cycle closed by a stiff soft penalty (walking: 2e8), the window's Gauss–Newton model
     /// is not a local model of its cost and the MPC leaves the plan (docs/notes/mpcfix.md).
-    #[serde(default)]
     pub plan_costate: bool,
-    /// Feed back with the window solution's own Riccati gains between ticks. Off by default: the applied law
-    /// is `u = u_i − K*_i (x ⊖ x_i)` with the window's solution `(x_i, u_i)` and the plan's periodic gains
-    /// `K*` at that node (docs/notes/mpcbody.md).
-    #[serde(default)]
-    pub window_gains: bool,
+    /// The gains fed back between ticks; the plan's, floored, by default.
+    pub feedback: Feedback,
     /// A window of mixed node lengths: the plan's own nodes first, then coarse nodes spanning several plan
     /// nodes each, over the same horizon with fewer nodes. Off (`None`) by default: every node the plan's.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mixed: Option<MixedWindow>,
     /// Tell the controller the floor (`--mpc-terrain`): the heights of the walk's floor (its offset and the
     /// patch of a floor step, [`FloorMap`]) are given to the MPC, as a robot that perceives the floor ahead
     /// would know them, and the window's contact references and the costs on the feet's heights see them
     /// ([`terrain`]). Off by default: the window has the plan's flat floor.
-    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub terrain: bool,
     /// Move the coming footholds with the CoM's velocity error (`--mpc-step`): each foot's coming stance
     /// (its contact references, landing and drift costs, and the swing targets leading to it) is shifted
     /// horizontally by a clamped capture-point offset, and a landed stance's not yet loaded frames by the
     /// foot's landing error ([`stepping`]). Off (`None`) by default: the plan's footholds.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub step: Option<StepAdjust>,
     /// Start each tick's warm start at the measured state (`--mpc-measured-start`): the shifted solution's
     /// first state is replaced by the measured one (node 0 evaluated there), so the measured error enters
     /// as node 1's gap `f(x, u_0) ⊖ x_1` instead of node 0's. With `--mpc-step` it survives more pushes at one
     /// iteration per tick, where the solve from the shifted solution stalls, but tracks an undisturbed plan
     /// less closely (docs/notes/session-21.md). Off by default.
-    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub measured_start: bool,
-    /// Feed back with the plan's periodic gains with every joint's own stiffness and damping floored at zero
-    /// ([`make_passive`](gait_optimizer::gait::trajectory::make_passive)), once when the controller is made. A
-    /// pushed walk leaves the plan's rigid stance, where a stance joint's anti-restoring own terms (which the
-    /// plan's contacts never excite) roll the foot; floored, more pushes are survived at the same tick cost
-    /// (docs/notes/session-24.md, session-25.md). On by default (`--mpc-signed-gains` turns it off); refused
-    /// with `window_gains`, which does not apply the plan's gains. A file without the field was written
-    /// before the floor existed, and reads as off.
-    #[serde(default)]
-    pub passive_gains: bool,
 }
 
 /// A window of mixed node lengths ([`MpcSettings::mixed`], `--mpc-fine S --mpc-coarse C`): at least
@@ -168,13 +169,133 @@ impl Default for MpcSettings {
             plan_contacts: false,
             recalc_all: false,
             plan_costate: false,
-            window_gains: false,
+            feedback: Feedback::default(),
             mixed: None,
             terrain: false,
             step: None,
             measured_start: false,
-            passive_gains: true,
         }
+    }
+}
+
+/// [`MpcSettings`] as `mpc.json` has it: the feedback law as the two flags of the files written before
+/// [`Feedback`] (`window_gains`, and `passive_gains`, which a file written before the floor existed lacks and
+/// so reads as off, as it then was).
+#[derive(Serialize, Deserialize)]
+struct SettingsJson {
+    horizon_s: f64,
+    rate_hz: f64,
+    iters: usize,
+    latency: bool,
+    threads: usize,
+    anchor_feet: bool,
+    #[serde(default)]
+    plan_contacts: bool,
+    #[serde(default)]
+    recalc_all: bool,
+    #[serde(default)]
+    plan_costate: bool,
+    #[serde(default)]
+    window_gains: bool,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    mixed: Option<MixedWindow>,
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    terrain: bool,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    step: Option<StepAdjust>,
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    measured_start: bool,
+    #[serde(default)]
+    passive_gains: bool,
+}
+
+impl From<MpcSettings> for SettingsJson {
+    fn from(s: MpcSettings) -> Self {
+        let MpcSettings {
+            horizon_s,
+            rate_hz,
+            iters,
+            latency,
+            threads,
+            anchor_feet,
+            plan_contacts,
+            recalc_all,
+            plan_costate,
+            feedback,
+            mixed,
+            terrain,
+            step,
+            measured_start,
+        } = s;
+        SettingsJson {
+            horizon_s,
+            rate_hz,
+            iters,
+            latency,
+            threads,
+            anchor_feet,
+            plan_contacts,
+            recalc_all,
+            plan_costate,
+            window_gains: feedback == Feedback::Window,
+            mixed,
+            terrain,
+            step,
+            measured_start,
+            passive_gains: feedback == Feedback::PlanFloored,
+        }
+    }
+}
+
+impl TryFrom<SettingsJson> for MpcSettings {
+    type Error = String;
+
+    fn try_from(j: SettingsJson) -> Result<Self, String> {
+        let SettingsJson {
+            horizon_s,
+            rate_hz,
+            iters,
+            latency,
+            threads,
+            anchor_feet,
+            plan_contacts,
+            recalc_all,
+            plan_costate,
+            window_gains,
+            mixed,
+            terrain,
+            step,
+            measured_start,
+            passive_gains,
+        } = j;
+        let feedback = match (window_gains, passive_gains) {
+            (false, true) => Feedback::PlanFloored,
+            (false, false) => Feedback::PlanSigned,
+            (true, false) => Feedback::Window,
+            (true, true) => {
+                return Err(
+                    "passive_gains true with window_gains true: the floor applies to the plan's \
+                            gains, window_gains applies the window's own"
+                        .into(),
+                );
+            }
+        };
+        Ok(MpcSettings {
+            horizon_s,
+            rate_hz,
+            iters,
+            latency,
+            threads,
+            anchor_feet,
+            plan_contacts,
+            recalc_all,
+            plan_costate,
+            feedback,
+            mixed,
+            terrain,
+            step,
+            measured_start,
+        })
     }
 }
 
@@ -220,14 +341,6 @@ impl MpcSettings {
                     "moves the window's contact references: not with mpc-plan-contacts",
                 ));
             }
-        }
-        if self.passive_gains && self.window_gains {
-            return Err(bad(
-                "passive_gains",
-                "true".into(),
-                "floors the plan's gains (the default): turn it off with window_gains, which applies the \
-                 window's own",
-            ));
         }
         if let Some(mx) = &self.mixed {
             if !(2..=10).contains(&mx.coarse) {
@@ -611,7 +724,7 @@ impl Mpc {
             dx: DVector::zeros(ndx),
             plan_gains: {
                 let mut g = plan.gains.clone();
-                if settings.passive_gains {
+                if settings.feedback == Feedback::PlanFloored {
                     g.iter_mut()
                         .for_each(gait_optimizer::gait::trajectory::make_passive);
                 }
@@ -980,7 +1093,7 @@ impl Mpc {
         let m = target.us.len();
         for i in 0..m {
             target.us[i].copy_from(&self.solver.us[i]);
-            if self.settings.window_gains {
+            if self.settings.feedback == Feedback::Window {
                 target.gains[i].copy_from(&self.solver.gains[i]);
             } else {
                 target.gains[i].copy_from(&self.plan_gains[(j + i) % self.n]);
@@ -1188,4 +1301,51 @@ pub fn percentiles(v: &[f64]) -> [f64; 4] {
     s.sort_by(f64::total_cmp);
     let at = |p: f64| s[((p * s.len() as f64).ceil() as usize).clamp(1, s.len()) - 1];
     [at(0.5), at(0.9), at(0.99), s[s.len() - 1]]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The settings with each law, as `mpc.json` writes and reads them.
+    #[test]
+    fn feedback_in_settings_json() {
+        for (feedback, window, passive) in [
+            (Feedback::PlanFloored, false, true),
+            (Feedback::PlanSigned, false, false),
+            (Feedback::Window, true, false),
+        ] {
+            let s = MpcSettings {
+                feedback,
+                ..MpcSettings::default()
+            };
+            let v = serde_json::to_value(&s).unwrap();
+            assert_eq!(v["window_gains"], window, "{feedback:?}");
+            assert_eq!(v["passive_gains"], passive, "{feedback:?}");
+            assert!(v.get("feedback").is_none(), "{feedback:?}: {v}");
+            let back: MpcSettings = serde_json::from_value(v).unwrap();
+            assert_eq!(back, s);
+        }
+        // The file's key order is the one before `Feedback`: window_gains after plan_costate, passive_gains last.
+        let text = serde_json::to_string(&MpcSettings::default()).unwrap();
+        assert_eq!(
+            text,
+            "{\"horizon_s\":0.5,\"rate_hz\":100.0,\"iters\":1,\"latency\":false,\"threads\":1,\
+             \"anchor_feet\":false,\"plan_contacts\":false,\"recalc_all\":false,\"plan_costate\":false,\
+             \"window_gains\":false,\"passive_gains\":true}"
+        );
+        // A file written before the floor existed has no passive_gains: the gains as solved, as then.
+        let old = r#"{"horizon_s":0.5,"rate_hz":100.0,"iters":1,"latency":false,"threads":1,"anchor_feet":false}"#;
+        let s: MpcSettings = serde_json::from_str(old).unwrap();
+        assert_eq!(s.feedback, Feedback::PlanSigned);
+        // Both flags on is no law: refused, naming both.
+        let both = old.replace("}", r#","window_gains":true,"passive_gains":true}"#);
+        let e = serde_json::from_str::<MpcSettings>(&both)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("passive_gains") && e.contains("window_gains"),
+            "{e}"
+        );
+    }
 }
