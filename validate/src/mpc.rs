@@ -76,7 +76,8 @@ pub enum Feedback {
 }
 
 /// The MPC's settings (`gait walk --mpc --horizon S --rate HZ --iters K [--latency]`). Written to and read
-/// from `mpc.json` as [`SettingsJson`], which keeps the file's fields as they were before [`Feedback`].
+/// from `mpc.json` with the file's fields as they were before [`Feedback`]: the law as two flags,
+/// `window_gains` and `passive_gains`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(into = "SettingsJson", try_from = "SettingsJson")]
 pub struct MpcSettings {
