@@ -120,10 +120,9 @@ pub fn run(a: RobustnessArgs) -> Result<()> {
                     message: format!("{e:#}"),
                 })
         };
-        (
-            robustness_with(&plan, &vcfg, &mcfg, &s, !a.serial, &make)?,
-            a.out_dir.join("robustness_mpc.json"),
-        )
+        let mut r = robustness_with(&plan, &vcfg, &mcfg, &s, !a.serial, &make)?;
+        r.mpc = Some(ms.clone());
+        (r, a.out_dir.join("robustness_mpc.json"))
     } else {
         (
             robustness(&plan, &vcfg, &mcfg, &s, !a.serial)?,

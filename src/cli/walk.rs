@@ -215,7 +215,7 @@ pub fn run(a: WalkArgs) -> Result<()> {
         )?;
         eprintln!(
             "MPC: {} ticks, H = {} nodes, {} iteration(s); tick ms median {:.2} p90 {:.2} p99 {:.2} max {:.2}; \
-             real-time factor {:.3} (load {:?})",
+             real-time factor {:.3} (load {})",
             policy.mpc.stats().ticks.len(),
             policy.mpc.horizon_nodes(),
             s.iters,
@@ -224,7 +224,10 @@ pub fn run(a: WalkArgs) -> Result<()> {
             t.tick_ms[2],
             t.tick_ms[3],
             t.real_time_factor,
-            t.load_average
+            t.load_average.map_or_else(
+                || "n/a".into(),
+                |l| format!("{:.2}/{:.2}/{:.2}", l[0], l[1], l[2])
+            )
         );
         (
             w,

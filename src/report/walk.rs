@@ -2,6 +2,7 @@
 //! (`walk.json` of `gait walk`: CoM drift per cycle) and its robustness (`robustness.json` of
 //! `gait robustness`: the sweep table and the survival map of the pushes). Left out when no subject has any.
 
+use gait_validate::mpc::MpcSettings;
 use gait_validate::robustness::{DIRECTIONS, RobustnessReport};
 use gait_validate::walk::{PushPhase, WalkReport};
 
@@ -113,7 +114,7 @@ pub fn section(subjects: &[SubjectInput]) -> Option<Section> {
         })
         .collect();
     for (name, r) in &robust {
-        robustness_tables(name, r, &mut paragraphs, &mut tables);
+        robustness_tables(name, "robustness.json", r, &mut paragraphs, &mut tables);
     }
     mpc_tables(subjects, &mut paragraphs, &mut tables);
     if tables.is_empty() {
@@ -130,12 +131,13 @@ pub fn section(subjects: &[SubjectInput]) -> Option<Section> {
 /// One subject's robustness tables: the sweep and the largest push survived per phase and direction.
 fn robustness_tables(
     name: &str,
+    file: &str,
     r: &RobustnessReport,
     paragraphs: &mut Vec<String>,
     tables: &mut Vec<Table>,
 ) {
     paragraphs.push(format!(
-        "{name}: robustness sweep (`robustness.json`, {} walks; each case {} cycles) and the largest push \
+        "{name}: robustness sweep (`{file}`, {} walks; each case {} cycles) and the largest push \
          survived per phase and direction (N·s over 0.1 s on the pelvis in cycle {} of {}, bisection to \
          {:.2} N·s; ≥ means the bisection's upper end was survived).",
         r.cases_run,
@@ -211,6 +213,10 @@ fn mpc_tables(subjects: &[SubjectInput], paragraphs: &mut Vec<String>, tables: &
                     .and_then(|t| t["tick_ms"][i].as_f64())
                     .map_or_else(|| "n/a".into(), |x| f(x, 1))
             };
+            // The controller, as `mpc.json` records it (typed, so that the feedback law reads as one).
+            let controller = read::<serde_json::Value>(s, "mpc.json")
+                .and_then(|m| serde_json::from_value::<MpcSettings>(m["settings"].clone()).ok())
+                .map_or_else(|| "n/a".into(), |m| m.to_string());
             let walked = |w: &WalkReport| {
                 format!(
                     "{}/{} ({} cm)",
@@ -223,6 +229,7 @@ fn mpc_tables(subjects: &[SubjectInput], paragraphs: &mut Vec<String>, tables: &
                 s.name.clone(),
                 g.as_ref().map_or_else(|| "n/a".into(), walked),
                 walked(&m),
+                controller,
                 ms(0),
                 ms(1),
                 ms(2),
@@ -247,6 +254,7 @@ fn mpc_tables(subjects: &[SubjectInput], paragraphs: &mut Vec<String>, tables: &
             "Subject",
             "Gains: cycles (CoM)",
             "MPC: cycles (CoM)",
+            "Controller (`mpc.json`)",
             "Tick median",
             "p90",
             "p99",
@@ -288,8 +296,11 @@ fn mpc_tables(subjects: &[SubjectInput], paragraphs: &mut Vec<String>, tables: &
         let g = read::<RobustnessReport>(s, "robustness.json");
         paragraphs.push(format!(
             "{}: largest push survived, gains alone / with MPC (N·s; `robustness.json` / \
-             `robustness_mpc.json`), and the sweep with MPC.",
-            s.name
+             `robustness_mpc.json`), and the sweep with MPC ({}).",
+            s.name,
+            m.mpc
+                .as_ref()
+                .map_or_else(|| "its settings not recorded".into(), |c| c.to_string())
         ));
         let cell = |r: &RobustnessReport, p: PushPhase, d: &str| {
             r.pushes
@@ -313,6 +324,12 @@ fn mpc_tables(subjects: &[SubjectInput], paragraphs: &mut Vec<String>, tables: &
                 })
                 .collect(),
         });
-        robustness_tables(&format!("{} (MPC)", s.name), &m, paragraphs, tables);
+        robustness_tables(
+            &format!("{} (MPC)", s.name),
+            "robustness_mpc.json",
+            &m,
+            paragraphs,
+            tables,
+        );
     }
 }

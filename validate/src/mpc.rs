@@ -300,6 +300,62 @@ impl TryFrom<SettingsJson> for MpcSettings {
     }
 }
 
+impl std::fmt::Display for MpcSettings {
+    /// A line that names the controller for a reader: horizon, rate, iterations, the feedback law, then the
+    /// options that are on (e.g. `H 0.5 s, 100 Hz, 1 iteration, floored plan gains, mixed 0.2 s + 2, step`).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let plural = if self.iters == 1 { "" } else { "s" };
+        write!(
+            f,
+            "H {} s, {} Hz, {} iteration{plural}, {}",
+            self.horizon_s,
+            self.rate_hz,
+            self.iters,
+            match self.feedback {
+                Feedback::PlanFloored => "floored plan gains",
+                Feedback::PlanSigned => "signed plan gains",
+                Feedback::Window => "window gains",
+            }
+        )?;
+        match &self.mixed {
+            Some(m) => write!(f, ", mixed {} s + {}", m.fine_s, m.coarse)?,
+            None => write!(f, ", plan nodes")?,
+        }
+        if self.mixed.is_some_and(|m| m.plain) {
+            write!(f, " (plain)")?;
+        }
+        if let Some(st) = &self.step {
+            let d = StepAdjust::default();
+            if *st == d {
+                write!(f, ", step")?;
+            } else {
+                write!(
+                    f,
+                    ", step (gain {}, out {} m, in {} m, fwd {} m)",
+                    st.gain, st.outward_m, st.inward_m, st.forward_m
+                )?;
+            }
+        }
+        for (on, what) in [
+            (self.terrain, "told the floor"),
+            (self.measured_start, "measured start"),
+            (self.latency, "one tick late"),
+            (self.anchor_feet, "anchored feet"),
+            (self.plan_contacts, "plan contacts"),
+            (self.plan_costate, "plan costates"),
+            (self.recalc_all, "every node evaluated"),
+        ] {
+            if on {
+                write!(f, ", {what}")?;
+            }
+        }
+        if self.threads > 1 {
+            write!(f, ", {} threads", self.threads)?;
+        }
+        Ok(())
+    }
+}
+
 impl MpcSettings {
     /// Refuses settings that make no controller, naming the field.
     pub fn check(&self, file: &str) -> Result<(), ValidateError> {
@@ -1339,6 +1395,34 @@ mod tests {
         let old = r#"{"horizon_s":0.5,"rate_hz":100.0,"iters":1,"latency":false,"threads":1,"anchor_feet":false}"#;
         let s: MpcSettings = serde_json::from_str(old).unwrap();
         assert_eq!(s.feedback, Feedback::PlanSigned);
+        // The reader's line names the law and every option that is on.
+        assert_eq!(
+            MpcSettings::default().to_string(),
+            "H 0.5 s, 100 Hz, 1 iteration, floored plan gains, plan nodes"
+        );
+        let all = MpcSettings {
+            iters: 2,
+            latency: true,
+            threads: 2,
+            feedback: Feedback::Window,
+            mixed: Some(MixedWindow {
+                fine_s: 0.2,
+                coarse: 3,
+                plain: true,
+            }),
+            terrain: true,
+            step: Some(StepAdjust {
+                gain: 2.0,
+                ..StepAdjust::default()
+            }),
+            measured_start: true,
+            ..MpcSettings::default()
+        };
+        assert_eq!(
+            all.to_string(),
+            "H 0.5 s, 100 Hz, 2 iterations, window gains, mixed 0.2 s + 3 (plain), step (gain 2, out 0.15 m, \
+             in 0.05 m, fwd 0.05 m), told the floor, measured start, one tick late, 2 threads"
+        );
         // Both flags on is no law: refused, naming both.
         let both = old.replace("}", r#","window_gains":true,"passive_gains":true}"#);
         let e = serde_json::from_str::<MpcSettings>(&both)

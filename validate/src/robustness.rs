@@ -221,6 +221,10 @@ pub struct RobustnessReport {
     pub sweep: Vec<CaseResult>,
     /// The push thresholds, by phase then direction.
     pub pushes: Vec<PushThreshold>,
+    /// The MPC that walked every case (`gait robustness --mpc`; `None`: the plan's gains alone, or a file
+    /// written before the field existed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mpc: Option<crate::mpc::MpcSettings>,
 }
 
 /// Makes each walk's control law (a stateful law, as the MPC, is made afresh for every walk).
@@ -353,6 +357,7 @@ pub fn robustness_with(
         cases_run,
         sweep,
         pushes,
+        mpc: None,
     })
 }
 
