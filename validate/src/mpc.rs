@@ -210,95 +210,58 @@ struct SettingsJson {
     passive_gains: bool,
 }
 
-impl From<MpcSettings> for SettingsJson {
-    fn from(s: MpcSettings) -> Self {
-        let MpcSettings {
-            horizon_s,
-            rate_hz,
-            iters,
-            latency,
-            threads,
-            anchor_feet,
-            plan_contacts,
-            recalc_all,
-            plan_costate,
-            feedback,
-            mixed,
-            terrain,
-            step,
-            measured_start,
-        } = s;
-        SettingsJson {
-            horizon_s,
-            rate_hz,
-            iters,
-            latency,
-            threads,
-            anchor_feet,
-            plan_contacts,
-            recalc_all,
-            plan_costate,
-            window_gains: feedback == Feedback::Window,
-            mixed,
-            terrain,
-            step,
-            measured_start,
-            passive_gains: feedback == Feedback::PlanFloored,
-        }
-    }
-}
-
-impl TryFrom<SettingsJson> for MpcSettings {
-    type Error = String;
-
-    fn try_from(j: SettingsJson) -> Result<Self, String> {
-        let SettingsJson {
-            horizon_s,
-            rate_hz,
-            iters,
-            latency,
-            threads,
-            anchor_feet,
-            plan_contacts,
-            recalc_all,
-            plan_costate,
-            window_gains,
-            mixed,
-            terrain,
-            step,
-            measured_start,
-            passive_gains,
-        } = j;
-        let feedback = match (window_gains, passive_gains) {
-            (false, true) => Feedback::PlanFloored,
-            (false, false) => Feedback::PlanSigned,
-            (true, false) => Feedback::Window,
-            (true, true) => {
-                return Err(
-                    "passive_gains true with window_gains true: the floor applies to the plan's \
-                            gains, window_gains applies the window's own"
-                        .into(),
-                );
+/// The two conversions between [`MpcSettings`] and [`SettingsJson`], given the fields they share (both struct
+/// literals are exhaustive: a field added to one and not listed here does not compile).
+macro_rules! settings_json {
+    ($($field:ident),* $(,)?) => {
+        impl From<MpcSettings> for SettingsJson {
+            fn from(s: MpcSettings) -> Self {
+                SettingsJson {
+                    $($field: s.$field,)*
+                    window_gains: s.feedback == Feedback::Window,
+                    passive_gains: s.feedback == Feedback::PlanFloored,
+                }
             }
-        };
-        Ok(MpcSettings {
-            horizon_s,
-            rate_hz,
-            iters,
-            latency,
-            threads,
-            anchor_feet,
-            plan_contacts,
-            recalc_all,
-            plan_costate,
-            feedback,
-            mixed,
-            terrain,
-            step,
-            measured_start,
-        })
-    }
+        }
+
+        impl TryFrom<SettingsJson> for MpcSettings {
+            type Error = String;
+
+            fn try_from(j: SettingsJson) -> Result<Self, String> {
+                let feedback = match (j.window_gains, j.passive_gains) {
+                    (false, true) => Feedback::PlanFloored,
+                    (false, false) => Feedback::PlanSigned,
+                    (true, false) => Feedback::Window,
+                    (true, true) => {
+                        return Err("passive_gains true with window_gains true: the floor applies to the \
+                                    plan's gains, window_gains applies the window's own"
+                            .into());
+                    }
+                };
+                Ok(MpcSettings {
+                    $($field: j.$field,)*
+                    feedback,
+                })
+            }
+        }
+    };
 }
+
+settings_json!(
+    horizon_s,
+    rate_hz,
+    iters,
+    latency,
+    threads,
+    anchor_feet,
+    plan_contacts,
+    recalc_all,
+    plan_costate,
+    mixed,
+    terrain,
+    step,
+    measured_start,
+);
 
 impl std::fmt::Display for MpcSettings {
     /// A line that names the controller for a reader: horizon, rate, iterations, the feedback law, then the
