@@ -2,7 +2,8 @@
 //! without MPC side by side"): s01's walking plan walked one cycle with the gains and with the MPC, and one
 //! phase of pushes (20 N·s, one halving, in cycle 1 of 2) bisected with each, then `gait report`. The MPC table's row is the walks' figures and
 //! names the controller `mpc.json` records; the histogram's ticks add up to the walk's; the survival map
-//! puts the two bisections' labels side by side and names the MPC that `robustness_mpc.json` now records.
+//! puts the two bisections' labels side by side and names the MPC that `robustness_mpc.json` now records
+//! (the same bytes from a serial and a parallel run).
 
 mod common;
 
@@ -59,12 +60,19 @@ fn the_report_shows_the_mpc_walk_with_its_controller_its_tick_histogram_and_both
         "20",
     ];
     run(&[&["robustness", o][..], &small].concat());
-    run(&[
+    let mpc_robustness = [
         &["robustness", o][..],
         &small,
         &["--mpc", "--mpc-signed-gains"],
     ]
-    .concat());
+    .concat();
+    run(&[&mpc_robustness[..], &["--serial"]].concat());
+    let serial = std::fs::read(out.join("robustness_mpc.json")).unwrap();
+    run(&mpc_robustness);
+    assert!(
+        serial == std::fs::read(out.join("robustness_mpc.json")).unwrap(),
+        "robustness_mpc.json: the serial and parallel runs differ"
+    );
     let report = dir.path().join("report");
     run(&[
         "report",
