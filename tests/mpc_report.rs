@@ -10,8 +10,8 @@ mod common;
 use common::{gait, read_json, repo, stderr, walking_s01_copy};
 use gait_validate::robustness::RobustnessReport;
 
-/// `gait ARGS`, which must exit 0.
-fn run(args: &[&str]) {
+/// `gait ARGS`, which must exit 0: its standard error.
+fn run(args: &[&str]) -> String {
     let o = gait(args, &repo());
     assert_eq!(
         o.status.code(),
@@ -20,6 +20,7 @@ fn run(args: &[&str]) {
         args.join(" "),
         stderr(&o)
     );
+    stderr(&o)
 }
 
 /// The cells of a Markdown table row.
@@ -43,7 +44,12 @@ fn the_report_shows_the_mpc_walk_with_its_controller_its_tick_histogram_and_both
     let (dir, out) = walking_s01_copy();
     let o = out.to_str().unwrap();
     run(&["walk", o, "--cycles", "1"]);
-    run(&["walk", o, "--cycles", "1", "--mpc", "--mpc-step"]);
+    let said = run(&["walk", o, "--cycles", "1", "--mpc", "--mpc-step"]);
+    let controller = "H 0.5 s, 100 Hz, 1 iteration, floored plan gains, mixed 0.2 s + 2, step";
+    assert!(
+        said.lines().any(|l| l == format!("MPC: {controller}")),
+        "gait walk --mpc does not name its controller: {said}"
+    );
     let small = [
         "--pushes-only",
         "--phases",
@@ -68,7 +74,12 @@ fn the_report_shows_the_mpc_walk_with_its_controller_its_tick_histogram_and_both
     .concat();
     run(&[&mpc_robustness[..], &["--serial"]].concat());
     let serial = std::fs::read(out.join("robustness_mpc.json")).unwrap();
-    run(&mpc_robustness);
+    let said = run(&mpc_robustness);
+    assert!(
+        said.lines()
+            .any(|l| l == "MPC: H 0.5 s, 100 Hz, 1 iteration, signed plan gains, mixed 0.2 s + 2"),
+        "gait robustness --mpc does not name its controller: {said}"
+    );
     assert!(
         serial == std::fs::read(out.join("robustness_mpc.json")).unwrap(),
         "robustness_mpc.json: the serial and parallel runs differ"
@@ -107,7 +118,7 @@ fn the_report_shows_the_mpc_walk_with_its_controller_its_tick_histogram_and_both
             "s01".to_string(),
             walked("walk.json"),
             walked("walk_mpc.json"),
-            "H 0.5 s, 100 Hz, 1 iteration, floored plan gains, mixed 0.2 s + 2, step".into(),
+            controller.into(),
             ms(0),
             ms(1),
             ms(2),

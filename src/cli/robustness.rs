@@ -176,6 +176,9 @@ pub fn run(a: RobustnessArgs) -> Result<()> {
         }
         println!();
     }
+    if let Some(m) = &r.mpc {
+        eprintln!("MPC: {m}");
+    }
     eprintln!(
         "{} walks in {elapsed:.1} s ({}); wrote {}",
         r.cases_run,

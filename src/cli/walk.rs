@@ -213,6 +213,7 @@ pub fn run(a: WalkArgs) -> Result<()> {
             w.report.simulated_time,
             wall,
         )?;
+        eprintln!("MPC: {s}");
         eprintln!(
             "MPC: {} ticks, H = {} nodes, {} iteration(s); tick ms median {:.2} p90 {:.2} p99 {:.2} max {:.2}; \
              real-time factor {:.3} (load {})",
