@@ -118,10 +118,6 @@ pub fn run(a: &MpcBenchArgs) -> Result<()> {
             .lock()
             .map_err(|_| anyhow::anyhow!("the MPC panicked"))?;
         let t = super::mpc::timing(policy.mpc.stats(), w.report.simulated_time, wall, threads);
-        let load = t.load_average.map_or_else(
-            || "-".into(),
-            |l| format!("{:.1}/{:.1}/{:.1}", l[0], l[1], l[2]),
-        );
         println!(
             "{:>7} {:>6} {:>6} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>8.3} {:>16}",
             threads,
@@ -133,7 +129,7 @@ pub fn run(a: &MpcBenchArgs) -> Result<()> {
             t.tick_ms[3],
             t.mean_ms,
             t.real_time_factor,
-            load
+            t.load_text()
         );
         if w.report.fell {
             eprintln!(

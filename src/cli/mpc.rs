@@ -407,6 +407,34 @@ pub struct MpcTiming {
     pub threads: usize,
 }
 
+impl MpcTiming {
+    /// The load average as `1/5/15` minutes, `n/a` where it could not be read.
+    pub fn load_text(&self) -> String {
+        self.load_average.map_or_else(
+            || "n/a".into(),
+            |l| format!("{:.2}/{:.2}/{:.2}", l[0], l[1], l[2]),
+        )
+    }
+}
+
+/// What `gait walk --mpc` says on standard error: the controller, then its ticks and their times.
+pub fn eprint_walk(s: &MpcSettings, mpc: &Mpc, t: &MpcTiming) {
+    eprintln!("MPC: {s}");
+    eprintln!(
+        "MPC: {} ticks, H = {} nodes, {} iteration(s); tick ms median {:.2} p90 {:.2} p99 {:.2} max {:.2}; \
+         real-time factor {:.3} (load {})",
+        mpc.stats().ticks.len(),
+        mpc.horizon_nodes(),
+        s.iters,
+        t.tick_ms[0],
+        t.tick_ms[1],
+        t.tick_ms[2],
+        t.tick_ms[3],
+        t.real_time_factor,
+        t.load_text()
+    );
+}
+
 /// The load average (Linux `/proc/loadavg`).
 pub fn load_average() -> Option<[f64; 3]> {
     let t = std::fs::read_to_string("/proc/loadavg").ok()?;

@@ -213,23 +213,7 @@ pub fn run(a: WalkArgs) -> Result<()> {
             w.report.simulated_time,
             wall,
         )?;
-        eprintln!("MPC: {s}");
-        eprintln!(
-            "MPC: {} ticks, H = {} nodes, {} iteration(s); tick ms median {:.2} p90 {:.2} p99 {:.2} max {:.2}; \
-             real-time factor {:.3} (load {})",
-            policy.mpc.stats().ticks.len(),
-            policy.mpc.horizon_nodes(),
-            s.iters,
-            t.tick_ms[0],
-            t.tick_ms[1],
-            t.tick_ms[2],
-            t.tick_ms[3],
-            t.real_time_factor,
-            t.load_average.map_or_else(
-                || "n/a".into(),
-                |l| format!("{:.2}/{:.2}/{:.2}", l[0], l[1], l[2])
-            )
-        );
+        super::mpc::eprint_walk(&s, &policy.mpc, &t);
         (
             w,
             a.out_dir.join("walk_mpc.json"),

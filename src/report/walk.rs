@@ -198,6 +198,13 @@ fn robustness_tables(
     tables.push(Table { header, rows });
 }
 
+/// The part of `mpc.json` the report reads: the controller's settings (typed, so that the feedback law reads
+/// as one).
+#[derive(serde::Deserialize)]
+struct MpcJson {
+    settings: MpcSettings,
+}
+
 /// The MPC tables (`gait walk --mpc`: `walk_mpc.json`, `mpc_timing.json`; `gait robustness --mpc`:
 /// `robustness_mpc.json`): the walk with the gains alone and with MPC side by side, the tick times with their
 /// histogram, and the largest pushes survived without and with MPC.
@@ -213,10 +220,8 @@ fn mpc_tables(subjects: &[SubjectInput], paragraphs: &mut Vec<String>, tables: &
                     .and_then(|t| t["tick_ms"][i].as_f64())
                     .map_or_else(|| "n/a".into(), |x| f(x, 1))
             };
-            // The controller, as `mpc.json` records it (typed, so that the feedback law reads as one).
-            let controller = read::<serde_json::Value>(s, "mpc.json")
-                .and_then(|m| serde_json::from_value::<MpcSettings>(m["settings"].clone()).ok())
-                .map_or_else(|| "n/a".into(), |m| m.to_string());
+            let controller = read::<MpcJson>(s, "mpc.json")
+                .map_or_else(|| "n/a".into(), |m| m.settings.to_string());
             let walked = |w: &WalkReport| {
                 format!(
                     "{}/{} ({} cm)",
