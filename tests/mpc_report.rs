@@ -186,6 +186,10 @@ fn the_report_shows_the_mpc_walk_with_its_controller_its_tick_histogram_and_both
         "the MPC's own tables do not name their file"
     );
     assert!(
+        md.contains("walks; each case 1 cycle) and the largest push"),
+        "the sweep's cycle count is not told in the singular for one cycle"
+    );
+    assert!(
         md.lines()
             .any(|l| l.starts_with("| mid_stance_r |") && l.contains("n/a / n/a")),
         "the phase not pushed is not n/a on both sides"

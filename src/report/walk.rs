@@ -137,11 +137,12 @@ fn robustness_tables(
     tables: &mut Vec<Table>,
 ) {
     paragraphs.push(format!(
-        "{name}: robustness sweep (`{file}`, {} walks; each case {} cycles) and the largest push \
+        "{name}: robustness sweep (`{file}`, {} walks; each case {} cycle{}) and the largest push \
          survived per phase and direction (N·s over 0.1 s on the pelvis in cycle {} of {}, bisection to \
          {:.2} N·s; ≥ means the bisection's upper end was survived).",
         r.cases_run,
         r.settings.cycles,
+        if r.settings.cycles == 1 { "" } else { "s" },
         r.settings.push_cycle,
         r.settings.push_cycles,
         r.settings.push_max_ns / f64::powi(2.0, r.settings.bisection_steps as i32)

@@ -4,7 +4,7 @@
 //! **Feedback law** (Crocoddyl's, the contract of `gains.bin`): `u = u*_k − K_k (x ⊖ x*)` with
 //! `x ⊖ x* = (difference(q*, q), v − v*)`, `difference(q*, q) = q ⊖ q*` the optimizer's
 //! [`configuration::difference`] (the free flyer's part is `log6(M*⁻¹ M)`, in the pelvis frame), and `x` the
-//! MuJoCo state converted to Pinocchio's convention by [`StateMap`] at every MuJoCo step. The reference `x*` is
+//! MuJoCo state converted to Pinocchio's convention by [`StateMap`](crate::convert::StateMap) at every MuJoCo step. The reference `x*` is
 //! node `k`'s state or, with `replay.interpolate_reference`, the plan interpolated between nodes `k` and `k+1`
 //! ([`Plan::reference`]). Controls are clamped to the actuators' `ctrlrange` before they are logged.
 //!
@@ -199,7 +199,7 @@ pub struct NodeSample {
     pub q: DVector<f64>,
     /// Whole-body CoM (m).
     pub com: Vector3<f64>,
-    /// The [`FOOT_POINTS`] (m).
+    /// The [`FOOT_POINTS`](gait_optimizer::gait::trajectory::FOOT_POINTS) (m).
     pub feet: [Vector3<f64>; 4],
     /// The trajectory's contact frames (m).
     pub contacts: Vec<Vector3<f64>>,

@@ -104,7 +104,7 @@ pub fn foot_of(model: &Model, f: usize) -> Option<Foot> {
 pub struct ItemStance {
     /// The item's foot.
     pub foot: Foot,
-    /// Plan nodes from the item's node to its foot stance's first node ([`ALWAYS`]: the foot never lifts).
+    /// Plan nodes from the item's node to its foot stance's first node (`i64::MAX`: the foot never lifts).
     pub start: i64,
     /// Swing progress at the node (0..=1).
     pub ramp: f64,

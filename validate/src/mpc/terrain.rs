@@ -209,7 +209,7 @@ pub fn floor_items(
     Ok(out)
 }
 
-/// `inner` on a floor told per evaluation through its data ([`OnFloor::lifts`]): the node's cost plus, for
+/// `inner` on a floor told per evaluation through its data ([`OnFloorWs::lifts`]): the node's cost plus, for
 /// each of its [`FloorItem`]s, `dt · w (a(r_z − Δ) − a(r_z))` with `Δ` the floor's height at the item's point
 /// (see the module docs). Same dynamics, same contacts (their references are the caller's to raise).
 pub struct OnFloor {

@@ -49,7 +49,7 @@ impl Knot {
     }
 }
 
-/// How far the contact fit ([`make_consistent`]) moved one of the pattern's knot postures: the trial's
+/// How far the contact fit (`make_consistent`) moved one of the pattern's knot postures: the trial's
 /// posture played on a rigid foot laid flat (or on its points) is not quite on the floor, and the least
 /// change that puts it there lands mostly on the ankle, subtalar and hip angles.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
