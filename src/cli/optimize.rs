@@ -59,7 +59,8 @@ pub struct OptimizeArgs {
     /// `physical` made periodic, for `gait walk`; `paper`: the paper as written; `stiff_knee`, `slip`,
     /// `slip_knee`: the paper's proposed SLIP and knee costs, docs/slip.md; `kinetic`: `physical` with a loading
     /// ramp after each heel strike and a per-foot force cap, docs/kinetics.md; `kinetic_knee`: `kinetic` with the
-    /// knee-at-impact cost) or a preset file that sets every
+    /// knee-at-impact cost; `kinetic_norms`: `kinetic_knee` with joint moments capped within published norms)
+    /// or a preset file that sets every
     /// field (models/presets/*.toml). The gait file's
     /// `[problem]` table and `--max-iter` override single fields.
     #[arg(long, value_name = "NAME|FILE", default_value = DEFAULT_PRESET)]

@@ -14,7 +14,7 @@ use super::GaitProblemError;
 use crate::solvers::{Settings, SolverKind};
 
 /// The presets compiled into the binary: name and file text.
-pub const PRESETS: [(&str, &str); 8] = [
+pub const PRESETS: [(&str, &str); 9] = [
     (
         "paper",
         include_str!("../../../../models/presets/paper.toml"),
@@ -43,6 +43,10 @@ pub const PRESETS: [(&str, &str); 8] = [
     (
         "kinetic_knee",
         include_str!("../../../../models/presets/kinetic_knee.toml"),
+    ),
+    (
+        "kinetic_norms",
+        include_str!("../../../../models/presets/kinetic_norms.toml"),
     ),
 ];
 
@@ -152,6 +156,25 @@ impl ComFromPosture {
             ComFromPosture::All => model(),
         }
     }
+}
+
+/// A bound on one joint's torque over a window of each side's gait cycle (`[[moment_caps]]`): a Box-FDDP control
+/// bound, so that the plan's joint moment stays within a published norm where the costs alone leave it outside
+/// (docs/kinetics.md section 10). It holds on the coordinate's `_r` and `_l` joints, each over its own cycle.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MomentCap {
+    /// The coordinate without its side (`hip_flexion`).
+    pub joint: String,
+    /// The window in percent of the side's cycle from its heel strike in the plan's contact schedule
+    /// (`0 ≤ a < b ≤ 100`), as the report's moment norms.
+    pub window_percent: [f64; 2],
+    /// Least torque (N·m per kg of body mass, in the coordinate's sign); none: the torque limit's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min: Option<f64>,
+    /// Largest torque (N·m/kg, the coordinate's sign); none: the torque limit's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max: Option<f64>,
 }
 
 /// Everything that defines the problem besides the pattern and the model; every field is set (a preset file
@@ -286,6 +309,10 @@ pub struct ProblemConfig {
     /// (and not written to `problem.json` when off).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub passive_joint_gains: bool,
+    /// Bounds on joint torques over windows of each side's cycle ([`MomentCap`]); absent from a preset: none
+    /// (and not written to `problem.json`). They need the torque limits of `box_fddp`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub moment_caps: Vec<MomentCap>,
     /// Cost weights.
     pub weights: Weights,
     /// Solver: `box_fddp` (torque limits) or `fddp`.
@@ -388,6 +415,10 @@ impl ProblemConfig {
                 ));
             }
             match (base.get_mut(key), value) {
+                // Left out of the serialized configuration when empty, still a setting.
+                (None, _) if key == "moment_caps" => {
+                    base.insert(key.clone(), value.clone());
+                }
                 (None, _) => return Err(unknown()),
                 (Some(toml::Value::Table(w)), toml::Value::Table(over)) if key == "weights" => {
                     for (k, v) in over {
@@ -470,6 +501,57 @@ impl ProblemConfig {
                 self.force_cap_bw.to_string(),
                 "must be positive when weights.force_cap is",
             ));
+        }
+        Ok(())
+    }
+
+    /// Refuses a moment cap that bounds nothing, or cannot be met by a bounded solver, naming the entry.
+    fn check_moment_caps(&self, file: &str) -> Result<(), GaitProblemError> {
+        let bad = field_error(file);
+        for (i, c) in self.moment_caps.iter().enumerate() {
+            let field = |f: &str| format!("moment_caps[{i}].{f}");
+            let [a, b] = c.window_percent;
+            if !(a >= 0.0 && a < b && b <= 100.0) {
+                return Err(bad(
+                    &field("window_percent"),
+                    format!("[{a}, {b}]"),
+                    "must be [a, b] with 0 ≤ a < b ≤ 100",
+                ));
+            }
+            if c.min.is_none() && c.max.is_none() {
+                return Err(bad(
+                    &field("max"),
+                    "none".into(),
+                    "a cap sets min, max or both",
+                ));
+            }
+            for (f, v) in [("min", c.min), ("max", c.max)] {
+                if let Some(v) = v
+                    && !(v.is_finite() && v.abs() <= 10.0)
+                {
+                    return Err(bad(
+                        &field(f),
+                        v.to_string(),
+                        "must be within [-10, 10] N·m/kg",
+                    ));
+                }
+            }
+            if let (Some(lo), Some(hi)) = (c.min, c.max)
+                && lo >= hi
+            {
+                return Err(bad(
+                    &field("min"),
+                    lo.to_string(),
+                    &format!("must be below max ({hi})"),
+                ));
+            }
+            if self.solver != SolverKind::BoxFddp {
+                return Err(bad(
+                    &field("joint"),
+                    format!("{:?}", c.joint),
+                    "a moment cap is a control bound: it needs solver = \"box_fddp\"",
+                ));
+            }
         }
         Ok(())
     }
@@ -571,6 +653,7 @@ impl ProblemConfig {
             ));
         }
         self.check_force_terms(file)?;
+        self.check_moment_caps(file)?;
         if !(self.periodic_velocity_scale >= 0.0 && self.periodic_velocity_scale <= 1e6) {
             return Err(bad(
                 "periodic_velocity_scale",

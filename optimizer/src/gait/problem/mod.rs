@@ -335,7 +335,8 @@ pub fn build_gait_problem(
         slip,
         stride,
     };
-    let (node_costs, running, terminal) = node_models(&inputs, torque_limits.as_ref());
+    let bounds = node_bounds(m, &layout, config, torque_limits.as_ref(), file)?;
+    let (node_costs, running, terminal) = node_models(&inputs, &bounds);
     let x0 = state_of(m, &q0, &v0);
     if x0.iter().any(|x| !x.is_finite()) {
         return Err(invalid(
@@ -383,12 +384,103 @@ fn named_contacts(m: &Model, pattern: &GaitPattern, baumgarte: [f64; 2]) -> Vec<
         .collect()
 }
 
+/// The time of each side's heel strike in the layout's contact schedule (right, left): the first node where a
+/// frame of the side's foot (`_r` / `_l`) is in contact after a node where none is, cyclically over the running
+/// nodes (the report's cycles start there too). `None` for a foot that never lands.
+fn heel_strikes(layout: &Layout) -> [Option<f64>; 2] {
+    let running = &layout.nodes[..layout.horizon()];
+    let n = running.len();
+    ["_r", "_l"].map(|suffix| {
+        let down = |k: usize| running[k].contacts.iter().any(|(f, _)| f.ends_with(suffix));
+        (0..n)
+            .find(|&k| down(k) && !down((k + n - 1) % n))
+            .map(|k| running[k].time)
+    })
+}
+
+/// Each node's control bounds: the torque limits (±), tightened by the moment caps over their windows of each
+/// side's cycle (`config.moment_caps`; the percent of a node at time `t` is `(t − t_hs) mod T` over the cycle's
+/// duration `T`, from the side's heel strike `t_hs`). `None` without torque limits.
+fn node_bounds(
+    m: &Model,
+    layout: &Layout,
+    config: &ProblemConfig,
+    torque_limits: Option<&DVector<f64>>,
+    file: &str,
+) -> Result<Vec<Option<(DVector<f64>, DVector<f64>)>>, GaitProblemError> {
+    let nodes = layout.nodes.len();
+    let Some(t) = torque_limits else {
+        if config.moment_caps.is_empty() {
+            return Ok(vec![None; nodes]);
+        }
+        return Err(invalid(
+            file,
+            "problem.moment_caps".into(),
+            format!("{} caps", config.moment_caps.len()),
+            "a moment cap bounds the torque limits, and this problem has none",
+        ));
+    };
+    let mut bounds = vec![(-t.clone(), t.clone()); nodes];
+    let joints = super::model_joint_names(m);
+    let mass = m.total_mass();
+    let period = layout.nodes[layout.horizon()].time - layout.nodes[0].time;
+    let strikes = heel_strikes(layout);
+    for (i, c) in config.moment_caps.iter().enumerate() {
+        for (side, suffix) in ["_r", "_l"].iter().enumerate() {
+            let name = format!("{}{suffix}", c.joint);
+            let Some(j) = joints.iter().position(|n| *n == name) else {
+                return Err(invalid(
+                    file,
+                    format!("problem.moment_caps[{i}].joint"),
+                    format!("{:?}", c.joint),
+                    &format!("the model has no joint '{name}'"),
+                ));
+            };
+            let Some(t_hs) = strikes[side] else {
+                return Err(invalid(
+                    file,
+                    format!("problem.moment_caps[{i}]"),
+                    format!("{:?}", c.joint),
+                    &format!(
+                        "the pattern's foot '{suffix}' never lands: a cycle window has no start"
+                    ),
+                ));
+            };
+            let [a, b] = c.window_percent;
+            for (node, (lo, hi)) in layout.nodes.iter().zip(bounds.iter_mut()) {
+                let pct = 100.0 * (node.time - t_hs).rem_euclid(period) / period;
+                if pct < a || pct > b {
+                    continue;
+                }
+                if let Some(v) = c.min {
+                    lo[j] = lo[j].max(v * mass);
+                }
+                if let Some(v) = c.max {
+                    hi[j] = hi[j].min(v * mass);
+                }
+                if lo[j] > hi[j] {
+                    return Err(invalid(
+                        file,
+                        format!("problem.moment_caps[{i}]"),
+                        format!("{:?}", c.joint),
+                        &format!(
+                            "leaves '{name}' no torque at {pct:.1} % of its cycle: [{:.1}, {:.1}] N·m",
+                            lo[j], hi[j]
+                        ),
+                    ));
+                }
+            }
+        }
+    }
+    Ok(bounds.into_iter().map(Some).collect())
+}
+
 /// The running and terminal action models, with each node's costs built once: described for problem.json,
 /// then handed to its action model.
 #[allow(clippy::type_complexity)]
 fn node_models(
     inputs: &CostInputs,
-    torque_limits: Option<&DVector<f64>>,
+    bounds: &[Option<(DVector<f64>, DVector<f64>)>],
 ) -> (
     Vec<serde_json::Value>,
     Vec<Arc<dyn ActionModel>>,
@@ -396,7 +488,6 @@ fn node_models(
 ) {
     let layout = inputs.layout;
     let horizon = layout.horizon();
-    let bounds = torque_limits.map(|t| (-t.clone(), t.clone()));
     let mut node_costs = Vec::with_capacity(horizon + 1);
     let mut models: Vec<IntegratedActionModel> = (0..=horizon)
         .map(|k| {
@@ -405,7 +496,7 @@ fn node_models(
             let contacts = inputs.phase_contacts[layout.nodes[k].phase].clone();
             let mut diff =
                 DifferentialContactFwdDynamics::new(inputs.model.clone(), contacts, costs);
-            diff.bounds = bounds.clone();
+            diff.bounds = bounds[k].clone();
             let dt = layout.nodes[if k == horizon { k - 1 } else { k }].dt;
             IntegratedActionModel::euler(diff, dt)
         })
