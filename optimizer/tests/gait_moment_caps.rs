@@ -65,7 +65,8 @@ fn kinetic_norms_is_kinetic_knee_with_three_moment_caps() {
         same, knee,
         "kinetic_norms differs from kinetic_knee beyond its caps"
     );
-    let caps: Vec<(&str, [f64; 2], Option<f64>, Option<f64>)> = norms
+    type Cap<'a> = (&'a str, [f64; 2], Option<f64>, Option<f64>);
+    let caps: Vec<Cap> = norms
         .moment_caps
         .iter()
         .map(|c| (c.joint.as_str(), c.window_percent, c.min, c.max))

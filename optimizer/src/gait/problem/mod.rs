@@ -384,6 +384,9 @@ fn named_contacts(m: &Model, pattern: &GaitPattern, baumgarte: [f64; 2]) -> Vec<
         .collect()
 }
 
+/// A node's control bounds (lower, upper).
+type ControlBounds = (DVector<f64>, DVector<f64>);
+
 /// The time of each side's heel strike in the layout's contact schedule (right, left): the first node where a
 /// frame of the side's foot (`_r` / `_l`) is in contact after a node where none is, cyclically over the running
 /// nodes (the report's cycles start there too). `None` for a foot that never lands.
@@ -407,7 +410,7 @@ fn node_bounds(
     config: &ProblemConfig,
     torque_limits: Option<&DVector<f64>>,
     file: &str,
-) -> Result<Vec<Option<(DVector<f64>, DVector<f64>)>>, GaitProblemError> {
+) -> Result<Vec<Option<ControlBounds>>, GaitProblemError> {
     let nodes = layout.nodes.len();
     let Some(t) = torque_limits else {
         if config.moment_caps.is_empty() {
@@ -480,7 +483,7 @@ fn node_bounds(
 #[allow(clippy::type_complexity)]
 fn node_models(
     inputs: &CostInputs,
-    bounds: &[Option<(DVector<f64>, DVector<f64>)>],
+    bounds: &[Option<ControlBounds>],
 ) -> (
     Vec<serde_json::Value>,
     Vec<Arc<dyn ActionModel>>,
