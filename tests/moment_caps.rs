@@ -9,12 +9,15 @@ use std::path::Path;
 
 use common::{assert_clean_failure, gait, optimize_s01, read_json, repo, stderr};
 
-/// `gait report DIR`'s moment-norm rows with a published figure: `(coordinate, moment, within)`.
-fn sourced_rows(dir: &Path) -> Vec<(String, String, bool)> {
+/// A sourced moment-norm row of `report.json`: coordinate, moment, within, and the cap that holds it if any.
+type Row = (String, String, bool, Option<f64>);
+
+/// `gait report DIR`'s moment-norm rows with a published figure, and `report.md`.
+fn sourced_rows(dir: &Path) -> (Vec<Row>, String) {
     let o = gait(&["report", dir.to_str().unwrap()], &repo());
     assert!(o.status.success(), "report: {}", stderr(&o));
     let r = read_json(&dir.join("report/report.json"));
-    r["moment_norms"]
+    let rows = r["moment_norms"]
         .as_array()
         .unwrap()
         .iter()
@@ -24,9 +27,12 @@ fn sourced_rows(dir: &Path) -> Vec<(String, String, bool)> {
                 n["coordinate"].as_str().unwrap().to_string(),
                 n["moment"].as_str().unwrap().to_string(),
                 n["within"].as_bool().unwrap(),
+                n["moment_cap"]["least"].as_f64(),
             )
         })
-        .collect()
+        .collect();
+    let md = std::fs::read_to_string(dir.join("report/report.md")).unwrap();
+    (rows, md)
 }
 
 #[test]
@@ -40,10 +46,39 @@ fn with_the_moment_caps_every_sourced_peak_is_within_its_norm_and_the_plan_repla
     assert_eq!(p["config"]["moment_caps"].as_array().map(Vec::len), Some(3));
     assert!(read_json(&knee.join("s01/problem.json"))["config"]["moment_caps"].is_null());
 
-    let with = sourced_rows(&norms);
+    let (with, md) = sourced_rows(&norms);
     assert_eq!(with.len(), 12, "{with:?}");
     assert!(with.iter().all(|r| r.2), "outside with the caps: {with:?}");
-    let without = sourced_rows(&knee);
+    // The report says which rows a cap holds, with the cap in the moment's sign: the hip flexor and extensor
+    // and the ankle dorsiflexor on both sides; the knee and plantarflexor rows are the costs' own.
+    let mut capped: Vec<(&str, &str, f64)> = with
+        .iter()
+        .filter_map(|r| r.3.map(|c| (r.0.as_str(), r.1.as_str(), c)))
+        .collect();
+    capped.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    assert_eq!(
+        capped,
+        [
+            ("ankle_angle_l", "dorsiflexor", 0.215),
+            ("ankle_angle_r", "dorsiflexor", 0.215),
+            ("hip_flexion_l", "extensor", 0.85),
+            ("hip_flexion_l", "flexor", 0.74),
+            ("hip_flexion_r", "extensor", 0.85),
+            ("hip_flexion_r", "flexor", 0.74),
+        ]
+    );
+    assert_eq!(
+        md.matches("; held by a moment cap at 0.740 N·m/kg (1/1 plans)")
+            .count(),
+        2
+    );
+    assert!(md.contains("is a bound of the plans' own problem"));
+    let (without, md) = sourced_rows(&knee);
+    assert!(without.iter().all(|r| r.3.is_none()));
+    assert!(
+        !md.contains("moment cap"),
+        "a report without caps mentions them"
+    );
     let outside: Vec<(&str, &str)> = without
         .iter()
         .filter(|r| !r.2)

@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use gait_optimizer::analysis::gait_cycles::MODEL_GRAVITY;
+use gait_optimizer::gait::problem::MomentCap;
 use gait_optimizer::gait::trajectory::Trajectory;
 use gait_optimizer::outputs::{Feasibility, ProblemFile, Summary, from_json_str};
 use serde::de::DeserializeOwned;
@@ -34,6 +35,21 @@ pub struct SubjectInput {
     /// The contact fit's joint changes of the pattern's knot postures (`problem.json`: `knot_fit`), when
     /// present.
     pub knot_fit: Option<Vec<KnotShift>>,
+    /// The problem's moment caps (`problem.json`: `config.moment_caps`; empty without them or without the file).
+    pub moment_caps: Vec<MomentCap>,
+}
+
+/// The part of `problem.json`'s `config` the report reads beside `knot_fit`.
+#[derive(serde::Deserialize)]
+struct ProblemCaps {
+    #[serde(default)]
+    config: Option<CapsConfig>,
+}
+
+#[derive(serde::Deserialize)]
+struct CapsConfig {
+    #[serde(default)]
+    moment_caps: Vec<MomentCap>,
 }
 
 /// One joint of one knot posture moved by the contact fit of `gait optimize` (a `knot_fit` entry of
@@ -208,10 +224,16 @@ pub fn read_subject(dir: &Path) -> Result<SubjectInput> {
         None
     };
     let ppath = dir.join("problem.json");
-    let knot_fit = if ppath.is_file() {
-        knot_shifts(read_json(&ppath)?)
+    let (knot_fit, moment_caps) = if ppath.is_file() {
+        let text = read_text(&ppath)?;
+        let file = ppath.display().to_string();
+        let caps: ProblemCaps = from_json_str(&text, &file)?;
+        (
+            knot_shifts(from_json_str(&text, &file)?),
+            caps.config.map(|c| c.moment_caps).unwrap_or_default(),
+        )
     } else {
-        None
+        (None, Vec::new())
     };
     let upath = dir.join("model.urdf");
     // The files read are whole; they must also be complete sets: `gait optimize`'s (for the body in it) and,
@@ -231,6 +253,7 @@ pub fn read_subject(dir: &Path) -> Result<SubjectInput> {
         replay,
         urdf: upath.is_file().then_some(upath),
         knot_fit,
+        moment_caps,
     })
 }
 

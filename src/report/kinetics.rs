@@ -12,6 +12,7 @@ use super::{Table, mean_sd_fmt, opt_fmt};
 use anyhow::{Result, anyhow, bail};
 use gait_optimizer::analysis::{MeanSd, SubjectCycles, mean_sd};
 use gait_optimizer::fit::{OLI_GRF, grf_rmse, parse_grf_table};
+use gait_optimizer::gait::problem::MomentCap;
 use serde::Deserialize;
 
 /// The norms file, embedded (`models/reference/moment_norms.toml`).
@@ -556,6 +557,41 @@ pub struct NormRow {
     pub subjects_within: Option<usize>,
     /// Whether the plans' mean lies within the norm's interval (`None` without a published value or plans).
     pub within: Option<bool>,
+    /// The moment cap that bounds this moment in this window in the plans' problems (`[[moment_caps]]`): the
+    /// least and largest cap over the plans that have one (N·m/kg, in the moment's sign) and how many do.
+    pub capped: Option<(f64, f64, usize)>,
+}
+
+/// The bound a plan's moment caps put on a norm's moment (N·m/kg, in the moment's sign): the tightest cap on the
+/// same coordinate, in the moment's direction (`max` for a positive moment, `min` for a negative one), whose
+/// window overlaps the norm's. `None` when no cap does.
+pub fn cap_on(norm: &MomentNorm, caps: &[MomentCap]) -> Option<f64> {
+    let (a, b) = norm.window_percent;
+    caps.iter()
+        .filter(|c| c.joint == norm.joint.coordinate())
+        .filter(|c| c.window_percent[0] <= b && c.window_percent[1] >= a)
+        .filter_map(|c| {
+            if norm.moment.sign() > 0.0 {
+                c.max
+            } else {
+                c.min.map(|v| -v)
+            }
+        })
+        .reduce(f64::min)
+}
+
+/// Marks each row with the caps of the plans' problems (`caps[i]`: subject `i`'s, in the order of the cycles).
+pub fn mark_caps(rows: &mut [NormRow], caps: &[&[MomentCap]]) {
+    for r in rows {
+        let v: Vec<f64> = caps.iter().filter_map(|c| cap_on(&r.norm, c)).collect();
+        r.capped = v.iter().copied().reduce(f64::min).map(|lo| {
+            (
+                lo,
+                v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+                v.len(),
+            )
+        });
+    }
 }
 
 /// The table rows: every norm, right then left side, against each subject's torque curve of that side.
@@ -580,6 +616,7 @@ pub fn norm_rows(norms: &MomentNorms, cycles: &[SubjectCycles]) -> Vec<NormRow> 
                     .zip(plans.as_ref())
                     .map(|((lo, hi), m)| m.mean >= lo && m.mean <= hi),
                 plans,
+                capped: None,
             });
         }
     }
@@ -590,7 +627,7 @@ impl NormRow {
     /// The row for `report.json`.
     pub fn json(&self) -> serde_json::Value {
         let n = &self.norm;
-        serde_json::json!({
+        let mut v = serde_json::json!({
             "coordinate": format!("{}_{}", n.joint.coordinate(), self.side),
             "moment": n.moment.label(),
             "plan_sign": n.moment.sign(),
@@ -608,6 +645,27 @@ impl NormRow {
             "note": n.note,
             "within": self.within,
             "plans_within": self.subjects_within,
+        });
+        // Written only for a capped row, so that a report without caps keeps its bytes.
+        if let (Some((lo, hi, k)), Some(map)) = (self.capped, v.as_object_mut()) {
+            map.insert(
+                "moment_cap".into(),
+                serde_json::json!({ "least": lo, "largest": hi, "plans": k }),
+            );
+        }
+        v
+    }
+
+    /// The cap's words for the Verdict cell: `None` for a row no cap bounds.
+    pub fn cap_text(&self) -> Option<String> {
+        self.capped.map(|(lo, hi, k)| {
+            let n = self.plans.as_ref().map_or(k, |m| m.n);
+            let at = if (hi - lo).abs() < 5e-3 {
+                format!("{lo:.3}")
+            } else {
+                format!("{lo:.3}–{hi:.3}")
+            };
+            format!("held by a moment cap at {at} N·m/kg ({k}/{n} plans)")
         })
     }
 }
@@ -717,7 +775,10 @@ impl super::Report {
     /// Each published peak moment against the plans' peak of the same moment in the same window.
     pub(super) fn moment_norms_table(&self) -> (Vec<String>, Table) {
         let norms = &self.moment_norms;
-        let rows: Vec<Vec<String>> = norm_rows(norms, &self.cycles)
+        let mut marked = norm_rows(norms, &self.cycles);
+        mark_caps(&mut marked, &self.subject_caps());
+        let any_capped = marked.iter().any(|r| r.capped.is_some());
+        let rows: Vec<Vec<String>> = marked
             .iter()
             .map(|r| {
                 let n = &r.norm;
@@ -758,13 +819,19 @@ impl super::Report {
                         }
                     }),
                     source.unwrap_or_else(|| n.note.clone().unwrap_or_default()),
-                    match (r.within, r.subjects_within, r.plans.as_ref()) {
-                        (Some(w), Some(k), Some(m)) => format!(
-                            "{} ({k}/{} plans within)",
-                            if w { "within" } else { "outside" },
-                            m.n
-                        ),
-                        _ => "no verdict: no published figure".into(),
+                    {
+                        let verdict = match (r.within, r.subjects_within, r.plans.as_ref()) {
+                            (Some(w), Some(k), Some(m)) => format!(
+                                "{} ({k}/{} plans within)",
+                                if w { "within" } else { "outside" },
+                                m.n
+                            ),
+                            _ => "no verdict: no published figure".into(),
+                        };
+                        match r.cap_text() {
+                            Some(c) => format!("{verdict}; {c}"),
+                            None => verdict,
+                        }
                     },
                 ]
             })
@@ -790,6 +857,15 @@ impl super::Report {
                  walking speeds (its Source cell says so) it is the curve of a mean over those speeds.",
                 norms.norms.len()
             ));
+        }
+        if any_capped {
+            paragraphs.push(
+                "A Verdict that says \"held by a moment cap\" is a bound of the plans' own problem (the preset's \
+                 `[[moment_caps]]`: a Box-FDDP bound on that torque over a window of each side's cycle, \
+                 docs/kinetics.md section 10): the peak there is at most the cap by construction, not an outcome \
+                 of the costs."
+                    .into(),
+            );
         }
         if with_value == 0 {
             paragraphs.push(

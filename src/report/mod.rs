@@ -304,6 +304,14 @@ impl Report {
         }
     }
 
+    /// Each subject's moment caps (`problem.json`), in the order of [`cycles`](Self::cycles).
+    pub fn subject_caps(&self) -> Vec<&[gait_optimizer::gait::problem::MomentCap]> {
+        self.subjects
+            .iter()
+            .map(|s| s.moment_caps.as_slice())
+            .collect()
+    }
+
     /// The contact fit's joint changes per knot and joint (mean over the subjects whose `problem.json` lists
     /// them), those of at least [`KNOT_FIT_SHOWN_DEG`], largest first; and how many subjects have a `knot_fit`.
     pub fn knot_fit_rows(&self) -> (Vec<KnotFitRow>, usize) {
@@ -868,12 +876,11 @@ impl Report {
             );
             map.insert(
                 "moment_norms".into(),
-                Value::Array(
-                    kinetics::norm_rows(&self.moment_norms, &self.cycles)
-                        .iter()
-                        .map(kinetics::NormRow::json)
-                        .collect(),
-                ),
+                Value::Array({
+                    let mut rows = kinetics::norm_rows(&self.moment_norms, &self.cycles);
+                    kinetics::mark_caps(&mut rows, &self.subject_caps());
+                    rows.iter().map(kinetics::NormRow::json).collect()
+                }),
             );
         }
         serde_json::to_string_pretty(&v).context("report.json")

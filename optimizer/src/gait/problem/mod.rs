@@ -83,7 +83,7 @@ use std::sync::Arc;
 use nalgebra::DVector;
 use thiserror::Error;
 
-pub use config::{ComFromPosture, DEFAULT_PRESET, PRESETS, ProblemConfig, Weights};
+pub use config::{ComFromPosture, DEFAULT_PRESET, MomentCap, PRESETS, ProblemConfig, Weights};
 pub use guess::GuessStates;
 pub use layout::NodeInfo;
 pub use targets::{JointShift, KNOT_FIT_LISTED_DEG, Knot, KnotFit};
