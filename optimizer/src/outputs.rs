@@ -657,6 +657,17 @@ pub struct ProblemFile {
     /// sha256 of the plan's `model.urdf` (absent in older files).
     #[serde(default)]
     pub model_sha256: Option<String>,
+    /// The part of the configuration the report reads.
+    #[serde(default)]
+    pub config: ProblemFileConfig,
+}
+
+/// The part of `problem.json`'s `config` that the report reads; other keys are ignored.
+#[derive(Clone, Debug, Default, PartialEq, Deserialize)]
+pub struct ProblemFileConfig {
+    /// The moment caps (absent when there are none, and in older files).
+    #[serde(default)]
+    pub moment_caps: Vec<crate::gait::problem::MomentCap>,
 }
 
 /// One knot posture's contact fit, as `gait optimize` writes it (`gait::problem::KnotFit`).

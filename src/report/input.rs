@@ -39,19 +39,6 @@ pub struct SubjectInput {
     pub moment_caps: Vec<MomentCap>,
 }
 
-/// The part of `problem.json`'s `config` the report reads beside `knot_fit`.
-#[derive(serde::Deserialize)]
-struct ProblemCaps {
-    #[serde(default)]
-    config: Option<CapsConfig>,
-}
-
-#[derive(serde::Deserialize)]
-struct CapsConfig {
-    #[serde(default)]
-    moment_caps: Vec<MomentCap>,
-}
-
 /// One joint of one knot posture moved by the contact fit of `gait optimize` (a `knot_fit` entry of
 /// `problem.json`).
 #[derive(Debug, Clone, PartialEq)]
@@ -225,13 +212,9 @@ pub fn read_subject(dir: &Path) -> Result<SubjectInput> {
     };
     let ppath = dir.join("problem.json");
     let (knot_fit, moment_caps) = if ppath.is_file() {
-        let text = read_text(&ppath)?;
-        let file = ppath.display().to_string();
-        let caps: ProblemCaps = from_json_str(&text, &file)?;
-        (
-            knot_shifts(from_json_str(&text, &file)?),
-            caps.config.map(|c| c.moment_caps).unwrap_or_default(),
-        )
+        let mut problem: ProblemFile = read_json(&ppath)?;
+        let caps = std::mem::take(&mut problem.config.moment_caps);
+        (knot_shifts(problem), caps)
     } else {
         (None, Vec::new())
     };

@@ -580,22 +580,14 @@ pub fn cap_on(norm: &MomentNorm, caps: &[MomentCap]) -> Option<f64> {
         .reduce(f64::min)
 }
 
-/// Marks each row with the caps of the plans' problems (`caps[i]`: subject `i`'s, in the order of the cycles).
-pub fn mark_caps(rows: &mut [NormRow], caps: &[&[MomentCap]]) {
-    for r in rows {
-        let v: Vec<f64> = caps.iter().filter_map(|c| cap_on(&r.norm, c)).collect();
-        r.capped = v.iter().copied().reduce(f64::min).map(|lo| {
-            (
-                lo,
-                v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-                v.len(),
-            )
-        });
-    }
-}
-
-/// The table rows: every norm, right then left side, against each subject's torque curve of that side.
-pub fn norm_rows(norms: &MomentNorms, cycles: &[SubjectCycles]) -> Vec<NormRow> {
+/// The table rows: every norm, right then left side, against each subject's torque curve of that side, each
+/// marked with the moment caps of the plans' problems (`caps[i]`: subject `i`'s, in the order of `cycles`;
+/// empty: no caps).
+pub fn norm_rows(
+    norms: &MomentNorms,
+    cycles: &[SubjectCycles],
+    caps: &[&[MomentCap]],
+) -> Vec<NormRow> {
     let mut rows = Vec::new();
     for side in ["r", "l"] {
         for n in &norms.norms {
@@ -616,7 +608,15 @@ pub fn norm_rows(norms: &MomentNorms, cycles: &[SubjectCycles]) -> Vec<NormRow> 
                     .zip(plans.as_ref())
                     .map(|((lo, hi), m)| m.mean >= lo && m.mean <= hi),
                 plans,
-                capped: None,
+                capped: {
+                    let v: Vec<f64> = caps.iter().filter_map(|c| cap_on(n, c)).collect();
+                    let largest = v.iter().copied().reduce(f64::max);
+                    v.iter()
+                        .copied()
+                        .reduce(f64::min)
+                        .zip(largest)
+                        .map(|(lo, hi)| (lo, hi, v.len()))
+                },
             });
         }
     }
@@ -775,8 +775,7 @@ impl super::Report {
     /// Each published peak moment against the plans' peak of the same moment in the same window.
     pub(super) fn moment_norms_table(&self) -> (Vec<String>, Table) {
         let norms = &self.moment_norms;
-        let mut marked = norm_rows(norms, &self.cycles);
-        mark_caps(&mut marked, &self.subject_caps());
+        let marked = norm_rows(norms, &self.cycles, &self.subject_caps());
         let any_capped = marked.iter().any(|r| r.capped.is_some());
         let rows: Vec<Vec<String>> = marked
             .iter()
@@ -1213,7 +1212,7 @@ note = "no figure found"
         let mut b = vec![0.0; 101];
         b[0] = 1.4;
         let cycles = [plan("a", a, vec![0.0; 101]), plan("b", b, vec![0.0; 101])];
-        let rows = norm_rows(&norms, &cycles);
+        let rows = norm_rows(&norms, &cycles, &[]);
         assert_eq!(rows.len(), 2 * norms.norms.len());
         let r = &rows[0];
         assert_eq!((r.side, r.norm.joint), ("r", NormJoint::Knee));
@@ -1255,7 +1254,7 @@ note = "no figure found"
                 .enumerate()
                 .map(|(i, (k, a))| with_ankle(plan(&format!("s{i}"), knee(*k), vec![0.0; 101]), *a))
                 .collect();
-            let rows = norm_rows(&norms, &cycles);
+            let rows = norm_rows(&norms, &cycles, &[]);
             let knee_row = rows
                 .iter()
                 .find(|r| r.side == "r" && r.norm.joint == NormJoint::Knee);

@@ -876,11 +876,12 @@ impl Report {
             );
             map.insert(
                 "moment_norms".into(),
-                Value::Array({
-                    let mut rows = kinetics::norm_rows(&self.moment_norms, &self.cycles);
-                    kinetics::mark_caps(&mut rows, &self.subject_caps());
-                    rows.iter().map(kinetics::NormRow::json).collect()
-                }),
+                Value::Array(
+                    kinetics::norm_rows(&self.moment_norms, &self.cycles, &self.subject_caps())
+                        .iter()
+                        .map(kinetics::NormRow::json)
+                        .collect(),
+                ),
             );
         }
         serde_json::to_string_pretty(&v).context("report.json")

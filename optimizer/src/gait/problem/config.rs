@@ -50,6 +50,10 @@ pub const PRESETS: [(&str, &str); 9] = [
     ),
 ];
 
+/// The [`ProblemConfig`] fields not serialized at their default (so that `problem.json` of a preset without them
+/// keeps its bytes): a `[problem]` table may still set them.
+const OMITTED_AT_DEFAULT: [&str; 2] = ["passive_joint_gains", "moment_caps"];
+
 /// The preset `gait optimize` uses when none is named.
 pub const DEFAULT_PRESET: &str = "physical";
 
@@ -415,8 +419,8 @@ impl ProblemConfig {
                 ));
             }
             match (base.get_mut(key), value) {
-                // Left out of the serialized configuration when empty, still a setting.
-                (None, _) if key == "moment_caps" => {
+                // A field left out of the serialized configuration at its default is still a setting.
+                (None, _) if OMITTED_AT_DEFAULT.contains(&key.as_str()) => {
                     base.insert(key.clone(), value.clone());
                 }
                 (None, _) => return Err(unknown()),
@@ -728,6 +732,9 @@ mod tests {
             toml::from_str("[joint_range_deg]\nhip_flexion_r = [-30.0, 100.0]\n").unwrap();
         let c = physical.overlaid(&t, "g.toml").unwrap();
         assert_eq!(c.joint_range_deg.len(), 1);
+        // A field the serialized configuration leaves out at its default is still a setting.
+        let t: toml::Table = toml::from_str("passive_joint_gains = true\n").unwrap();
+        assert!(physical.overlaid(&t, "g.toml").unwrap().passive_joint_gains);
     }
 
     #[test]
